@@ -1,0 +1,324 @@
+//! Committing a version: objects first (durable), then one sled transaction that
+//! records the version, moves the branch, extends the timeline, indexes the
+//! defects and appends the audit entry, then a flush. A crash anywhere leaves the
+//! version wholly visible or absent; objects written before a crash that never got
+//! their transaction are unreachable and GC collects them after its grace period.
+
+use std::collections::BTreeSet;
+
+use ed25519_dalek::{Signer, SigningKey, Verifier, VerifyingKey};
+use sled::Transactional;
+use sled::transaction::{ConflictableTransactionError, TransactionError};
+use twinvault_schema::record::{DefectSet, DefectTrack, Signature, TwinVersion};
+use twinvault_schema::{ObjectId, decode_record, encode_record};
+
+use crate::audit::{AuditNote, append_audit};
+use crate::keys::{RefKind, VersionEntry, observation_key, ref_key, timeline_key, track_key};
+use crate::store::now;
+use crate::{Result, Store, StoreError};
+
+/// A version to commit.
+#[derive(Debug, Clone)]
+pub struct NewVersion<'a> {
+    pub asset: &'a str,
+    /// The record; `asset_id` is filled in, `defects` is set from `defects` below.
+    pub version: TwinVersion,
+    /// The branch to advance; its current target must be the first parent.
+    pub branch: Option<&'a str>,
+    /// Defects observed at this version's epoch; indexed into tracks.
+    pub defects: Option<DefectSet>,
+    pub actor: &'a str,
+}
+
+/// What a commit did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Committed {
+    pub id: ObjectId,
+    /// False when an identical version was already committed (same inputs, same hash).
+    pub created: bool,
+}
+
+#[derive(Debug)]
+enum Refusal {
+    Stale { actual: Option<ObjectId> },
+}
+
+impl Store {
+    fn check_references(&self, label: &str, version: &TwinVersion) -> Result<()> {
+        let asset = self.slug_of(&version_asset(version)?)?;
+        for parent in &version.parents {
+            let parent = ObjectId::from_slice(&parent.hash)?;
+            let entry = self.version_entry(&parent)?;
+            if entry.is_none_or(|e| e.asset.as_slice() != version.asset_id.as_slice()) {
+                return Err(StoreError::UnknownRev {
+                    what: "parent version",
+                    asset,
+                    name: parent.to_hex(),
+                });
+            }
+        }
+        let singles = [
+            ("epoch", version.epoch.as_ref()),
+            ("field tree", version.field.as_ref()),
+            ("mesh tree", version.mesh.as_ref()),
+            ("defect set", version.defects.as_ref()),
+        ];
+        let masks = version.change_masks.iter().map(|m| ("change mask", Some(m)));
+        for (what, r) in singles.into_iter().chain(masks) {
+            if let Some(target) = ObjectId::from_ref(r)? {
+                if !self.objects().contains(&target)? {
+                    return Err(StoreError::DanglingReference {
+                        version: label.to_string(),
+                        what,
+                        target,
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Commits `new`; see the module docs for the order of writes.
+    pub fn commit(&self, new: NewVersion<'_>) -> Result<Committed> {
+        let asset = self.asset_key(new.asset)?;
+        let mut version = new.version;
+        version.asset_id = asset.to_vec();
+        if let Some(defects) = &new.defects {
+            check_defects(defects)?;
+            version.defects = Some(self.objects().put_record(defects)?.to_ref());
+        }
+        let bytes = encode_record(&version);
+        let id = ObjectId::of(&bytes);
+        if self.version_entry(&id)?.is_some() {
+            return Ok(Committed { id, created: false });
+        }
+        self.check_references(&format!("{}@{}", new.asset, id.short()), &version)?;
+        let first_parent = version
+            .parents
+            .first()
+            .map(|p| ObjectId::from_slice(&p.hash))
+            .transpose()?;
+        self.objects().put(&bytes)?;
+
+        let recorded_at = now();
+        let entry = VersionEntry {
+            asset,
+            valid_time: version.valid_time,
+            recorded_at,
+        }
+        .encode();
+        let track_updates = new
+            .defects
+            .as_ref()
+            .map(|d| defect_rows(&asset, d, &version))
+            .unwrap_or_default();
+        let t = &self.trees;
+        let trees = [
+            t.versions.clone(),
+            t.refs.clone(),
+            t.timeline.clone(),
+            t.tracks.clone(),
+            t.observations.clone(),
+            t.meta.clone(),
+            t.audit.clone(),
+        ];
+        let result = trees.transaction(|tx| {
+            let (versions, refs, timeline, tracks, observations, meta, audit) =
+                (&tx[0], &tx[1], &tx[2], &tx[3], &tx[4], &tx[5], &tx[6]);
+            versions.insert(id.as_bytes().as_slice(), entry.as_slice())?;
+            if let Some(branch) = new.branch {
+                let key = ref_key(&asset, RefKind::Branch, branch);
+                let actual = refs.get(&key)?.and_then(|v| ObjectId::from_slice(&v).ok());
+                if actual != first_parent {
+                    return Err(ConflictableTransactionError::Abort(Refusal::Stale { actual }));
+                }
+                refs.insert(key, id.as_bytes().as_slice())?;
+                if branch == "main" {
+                    timeline.insert(timeline_key(&asset, version.valid_time, &id), &[])?;
+                }
+            }
+            for row in &track_updates {
+                let key = track_key(&asset, row.track.id);
+                let track = match tracks.get(&key)? {
+                    Some(existing) => merge_track(&existing, &row.track),
+                    None => row.track.clone(),
+                };
+                tracks.insert(key, encode_record(&track))?;
+                observations.insert(row.observation_key.as_slice(), row.measurement.as_slice())?;
+            }
+            let detail = format!("branch={} parents={}", new.branch.unwrap_or("-"), version.parents.len());
+            append_audit(meta, audit, AuditNote::new(new.actor, "version.commit", &format!("{}@{}", new.asset, id.to_hex()), &detail))?;
+            Ok(())
+        });
+        match result {
+            Ok(()) => {}
+            Err(TransactionError::Abort(Refusal::Stale { actual })) => {
+                return Err(StoreError::StaleRef {
+                    asset: new.asset.to_string(),
+                    name: new.branch.unwrap_or_default().to_string(),
+                    expected: first_parent.map_or("no version".into(), |p| p.to_hex()),
+                    actual: actual.map_or("no version".into(), |p| p.to_hex()),
+                });
+            }
+            Err(TransactionError::Storage(e)) => return Err(e.into()),
+        }
+        self.flush()?;
+        Ok(Committed { id, created: true })
+    }
+
+    /// Reads a version record, verifying its signature when it has one.
+    pub fn version(&self, id: &ObjectId) -> Result<TwinVersion> {
+        if self.version_entry(id)?.is_none() {
+            return Err(StoreError::MissingObject(*id));
+        }
+        let version = self.objects().get_record(id)?;
+        self.verify_signature(id)?;
+        Ok(version)
+    }
+
+    /// The version's signature, checked: `Ok(None)` when unsigned.
+    pub fn verify_signature(&self, id: &ObjectId) -> Result<Option<Signature>> {
+        let Some(bytes) = self.trees.signatures.get(id.as_bytes())? else {
+            return Ok(None);
+        };
+        let sig: Signature = prost::Message::decode(bytes.as_ref())
+            .map_err(|e| StoreError::invalid("signature", format!("{id}: {e}")))?;
+        let bad = |reason: &str| StoreError::BadSignature {
+            version: *id,
+            party: sig.party.clone(),
+            reason: reason.to_string(),
+        };
+        let registered = self.party(&sig.party)?.ok_or_else(|| bad("party is not registered"))?;
+        if registered.public_key != sig.public_key {
+            return Err(bad("key differs from the party's registered key"));
+        }
+        let key_bytes: [u8; 32] = sig.public_key.as_slice().try_into().map_err(|_| bad("key is not 32 bytes"))?;
+        let key = VerifyingKey::from_bytes(&key_bytes).map_err(|_| bad("key is not an ed25519 point"))?;
+        let signature = ed25519_dalek::Signature::from_slice(&sig.signature).map_err(|_| bad("malformed signature"))?;
+        key.verify(id.as_bytes(), &signature)
+            .map_err(|_| bad("signature does not match the version hash"))?;
+        Ok(Some(sig))
+    }
+
+    /// Signs version `id` as `party` (whose registered key must be `key`'s).
+    pub fn sign_version(&self, id: &ObjectId, party: &str, key: &SigningKey) -> Result<Signature> {
+        if self.version_entry(id)?.is_none() {
+            return Err(StoreError::MissingObject(*id));
+        }
+        let public = key.verifying_key().to_bytes().to_vec();
+        let registered = self.party(party)?.ok_or_else(|| StoreError::BadSignature {
+            version: *id,
+            party: party.to_string(),
+            reason: "party is not registered".into(),
+        })?;
+        if registered.public_key != public {
+            return Err(StoreError::BadSignature {
+                version: *id,
+                party: party.to_string(),
+                reason: "signing key differs from the party's registered key".into(),
+            });
+        }
+        let signature = Signature {
+            party: party.to_string(),
+            public_key: public,
+            signature: key.sign(id.as_bytes()).to_bytes().to_vec(),
+        };
+        let bytes = prost::Message::encode_to_vec(&signature);
+        let t = &self.trees;
+        [t.signatures.clone(), t.meta.clone(), t.audit.clone()]
+            .transaction(|tx| {
+                tx[0].insert(id.as_bytes().as_slice(), bytes.as_slice())?;
+                let mut note = AuditNote::new(party, "version.sign", &id.to_hex(), "");
+                note.signature = Some(signature.clone());
+                append_audit(&tx[1], &tx[2], note)?;
+                Ok(())
+            })
+            .map_err(|e: TransactionError<()>| match e {
+                TransactionError::Storage(e) => StoreError::from(e),
+                TransactionError::Abort(()) => StoreError::invalid("signature", "aborted"),
+            })?;
+        self.flush()?;
+        Ok(signature)
+    }
+
+    /// Every version id of `slug` recorded in the index.
+    pub fn version_ids(&self, slug: &str) -> Result<Vec<ObjectId>> {
+        let asset = self.asset_key(slug)?;
+        let mut out = Vec::new();
+        for kv in self.trees.versions.iter() {
+            let (k, v) = kv?;
+            if VersionEntry::decode(&v).is_some_and(|e| e.asset == asset) {
+                out.push(ObjectId::from_slice(&k)?);
+            }
+        }
+        Ok(out)
+    }
+}
+
+fn version_asset(version: &TwinVersion) -> Result<crate::keys::AssetId> {
+    version
+        .asset_id
+        .as_slice()
+        .try_into()
+        .map_err(|_| StoreError::invalid("version.asset_id", "not 16 bytes"))
+}
+
+fn check_defects(defects: &DefectSet) -> Result<()> {
+    twinvault_schema::time::parse_date(&defects.epoch_date)?;
+    let mut seen = BTreeSet::new();
+    for d in &defects.defects {
+        if !seen.insert(d.track_id) {
+            return Err(StoreError::invalid(
+                "defect_set.defects.track_id",
+                format!("track {} appears twice in epoch {}", d.track_id, defects.epoch_date),
+            ));
+        }
+    }
+    Ok(())
+}
+
+struct TrackRow {
+    track: DefectTrack,
+    observation_key: Vec<u8>,
+    measurement: Vec<u8>,
+}
+
+fn defect_rows(asset: &crate::keys::AssetId, set: &DefectSet, version: &TwinVersion) -> Vec<TrackRow> {
+    set.defects
+        .iter()
+        .map(|d| {
+            let mut m = d.measurement.clone().unwrap_or_default();
+            m.track_id = d.track_id;
+            m.epoch_date = set.epoch_date.clone();
+            TrackRow {
+                track: DefectTrack {
+                    id: d.track_id,
+                    asset_id: version.asset_id.clone(),
+                    class: d.class,
+                    component_id: d.component_id.clone(),
+                    first_seen: set.epoch_date.clone(),
+                    last_seen: set.epoch_date.clone(),
+                    closed_on: String::new(),
+                },
+                observation_key: observation_key(asset, d.track_id, &set.epoch_date),
+                measurement: prost::Message::encode_to_vec(&m),
+            }
+        })
+        .collect()
+}
+
+fn merge_track(existing: &[u8], seen: &DefectTrack) -> DefectTrack {
+    match decode_record::<DefectTrack>(existing) {
+        Ok(mut track) => {
+            // ISO dates compare as strings.
+            if seen.first_seen < track.first_seen {
+                track.first_seen = seen.first_seen.clone();
+            }
+            if seen.last_seen > track.last_seen {
+                track.last_seen = seen.last_seen.clone();
+            }
+            track
+        }
+        Err(_) => seen.clone(),
+    }
+}
