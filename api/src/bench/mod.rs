@@ -1,0 +1,59 @@
+//! `twinvault bench …`: each benchmark prints what it measured next to the baseline
+//! it was compared with in the same run, as medians and ratios (these machines are
+//! noisy).
+
+mod store;
+
+use std::time::Duration;
+
+use crate::cli::BenchCommand;
+use crate::output::Output;
+
+pub fn run(cmd: &BenchCommand, out: Output) -> anyhow::Result<()> {
+    match cmd {
+        BenchCommand::Store { quick, dir } => store::run(*quick, dir.as_deref(), out),
+    }
+}
+
+/// The `q`-quantile (0..=1) of `samples`, in milliseconds; nearest-rank.
+pub(crate) fn quantile_ms(samples: &[Duration], q: f64) -> f64 {
+    if samples.is_empty() {
+        return f64::NAN;
+    }
+    let mut sorted = samples.to_vec();
+    sorted.sort();
+    let rank = ((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len());
+    sorted[rank - 1].as_secs_f64() * 1e3
+}
+
+pub(crate) fn median(values: &mut [f64]) -> f64 {
+    values.sort_by(f64::total_cmp);
+    match values.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => values[n / 2],
+        n => 0.5 * (values[n / 2 - 1] + values[n / 2]),
+    }
+}
+
+pub(crate) fn progress_bar(len: u64, what: &str) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(len);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{msg:>28} [{bar:30}] {pos}/{len} {elapsed}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    bar.set_message(what.to_string());
+    bar
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nearest_rank_quantiles() {
+        let samples: Vec<Duration> = (1..=100).map(Duration::from_millis).collect();
+        assert_eq!(quantile_ms(&samples, 0.99), 99.0);
+        assert_eq!(quantile_ms(&samples, 0.5), 50.0);
+        assert_eq!(median(&mut [3.0, 1.0, 2.0, 10.0]), 2.5);
+    }
+}

@@ -1,0 +1,204 @@
+//! Command-line grammar. The surface is stable: scripts and benchmarks rely on it.
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+#[derive(Debug, Parser)]
+#[command(name = "twinvault", version, about = "Versioned, content-addressed digital twins of infrastructure assets")]
+pub struct Cli {
+    /// The store folder.
+    #[arg(long, global = true, env = "TWINVAULT_STORE", default_value = "./twinvault-data")]
+    pub store: PathBuf,
+    /// Print JSON instead of text.
+    #[arg(long, global = true)]
+    pub json: bool,
+    /// Who is acting, as recorded in the audit chain.
+    #[arg(long, global = true, env = "TWINVAULT_ACTOR", default_value = "cli")]
+    pub actor: String,
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Create an empty store.
+    Init,
+    /// Run the main job end to end on an embedded store of its own.
+    Demo {
+        #[arg(long, default_value = "./twinvault-demo")]
+        out: PathBuf,
+    },
+    /// Register, list and show assets.
+    #[command(subcommand)]
+    Asset(AssetCommand),
+    /// Versions of an asset, newest first.
+    Log(LogArgs),
+    /// One version (or the one current at a time).
+    Show(ShowArgs),
+    /// What changed between two versions.
+    Diff(DiffArgs),
+    /// Tag a version (permanent) or set a named version (movable); list refs.
+    Tag(TagArgs),
+    /// A defect track's measurements over epochs.
+    Defects(DefectsArgs),
+    /// Verify every object, reference, signature and the audit chain.
+    Fsck,
+    /// Free objects nothing reaches.
+    Gc(GcArgs),
+    /// Export history tables.
+    #[command(subcommand)]
+    Export(ExportCommand),
+    /// Party keys and version signatures.
+    #[command(subcommand)]
+    Key(KeyCommand),
+    /// Sign a version as a registered party.
+    Sign(SignArgs),
+    /// Benchmarks; each prints what it measured and its baseline.
+    #[command(subcommand)]
+    Bench(BenchCommand),
+    /// Internal: commit in a loop for the crash test.
+    #[command(name = "__crash-child", hide = true)]
+    CrashChild {
+        #[arg(long)]
+        seed: u64,
+    },
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum AssetKindArg {
+    Bridge,
+    Tunnel,
+    Culvert,
+    Other,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum AssetCommand {
+    Create {
+        name: String,
+        #[arg(long, value_enum)]
+        kind: AssetKindArg,
+        /// A human-readable title (defaults to NAME).
+        #[arg(long)]
+        title: Option<String>,
+    },
+    List,
+    Show {
+        name: String,
+    },
+}
+
+#[derive(Debug, Args)]
+pub struct LogArgs {
+    #[arg(long)]
+    pub asset: String,
+    /// A ref, tag, named version or version id.
+    #[arg(long, default_value = "main")]
+    pub rev: String,
+    #[arg(long, default_value_t = 50)]
+    pub limit: usize,
+}
+
+#[derive(Debug, Args)]
+pub struct ShowArgs {
+    #[arg(long)]
+    pub asset: String,
+    /// A ref, tag, named version or version id (default: main).
+    pub rev: Option<String>,
+    /// Show the version current at this date or RFC 3339 time instead.
+    #[arg(long, conflicts_with = "rev")]
+    pub as_of: Option<String>,
+}
+
+#[derive(Debug, Args)]
+pub struct DiffArgs {
+    #[arg(long)]
+    pub asset: String,
+    pub from: String,
+    pub to: String,
+}
+
+#[derive(Debug, Args)]
+pub struct TagArgs {
+    #[arg(long)]
+    pub asset: String,
+    /// The tag (or, with --named, the version name); omit to list refs.
+    pub name: Option<String>,
+    #[arg(long, default_value = "main")]
+    pub rev: String,
+    /// Set a movable named version instead of a permanent tag.
+    #[arg(long)]
+    pub named: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct DefectsArgs {
+    #[arg(long)]
+    pub asset: String,
+    #[arg(long)]
+    pub track: Option<u64>,
+}
+
+#[derive(Debug, Args)]
+pub struct GcArgs {
+    /// Print what would be freed; change nothing.
+    #[arg(long)]
+    pub dry_run: bool,
+    /// Keep unreachable objects younger than this many seconds.
+    #[arg(long, default_value_t = 3600)]
+    pub grace_secs: u64,
+    /// Keep versions that no ref reaches for this many days after their commit.
+    #[arg(long, default_value_t = 365)]
+    pub keep_days: u64,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum ExportCommand {
+    /// Every history table as Parquet.
+    Parquet {
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+pub enum KeyCommand {
+    /// Generate an ed25519 key for a party, register its public half, write the secret.
+    Generate {
+        #[arg(long)]
+        party: String,
+        /// authority | concessionaire | auditor
+        #[arg(long)]
+        role: String,
+        /// Where to write the secret key (hex); must not exist.
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+#[derive(Debug, Args)]
+pub struct SignArgs {
+    #[arg(long)]
+    pub asset: String,
+    #[arg(long, default_value = "main")]
+    pub rev: String,
+    #[arg(long)]
+    pub party: String,
+    /// The party's secret key file (hex), from `key generate`.
+    #[arg(long)]
+    pub key: PathBuf,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum BenchCommand {
+    /// Object writes, commits, history queries, local updates, crash safety.
+    Store {
+        /// A smaller history and fewer crash rounds, for a quick look.
+        #[arg(long)]
+        quick: bool,
+        /// Scratch folder (default: a temporary one).
+        #[arg(long)]
+        dir: Option<PathBuf>,
+    },
+}

@@ -1,0 +1,44 @@
+//! One function per command: open the store, call it, print the result.
+
+mod assets;
+mod demo;
+mod history;
+mod maintenance;
+
+use anyhow::Context;
+use twinvault_store::Store;
+
+use crate::cli::{Cli, Command};
+use crate::output::Output;
+
+fn open(cli: &Cli) -> anyhow::Result<Store> {
+    Ok(Store::open(&cli.store)?)
+}
+
+/// Runs one parsed command line.
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    let out = Output { json: cli.json };
+    match &cli.command {
+        Command::Init => {
+            let store = Store::init(&cli.store)?;
+            out.emit(&serde_json::json!({ "store": store.root() }), |_| {
+                format!("initialised an empty store in {}", cli.store.display())
+            })
+        }
+        Command::Demo { out: dir } => demo::run(dir, out),
+        Command::Asset(cmd) => assets::run(&open(&cli)?, cmd, &cli.actor, out),
+        Command::Log(args) => history::log(&open(&cli)?, args, out),
+        Command::Show(args) => history::show(&open(&cli)?, args, out),
+        Command::Diff(args) => history::diff(&open(&cli)?, args, out),
+        Command::Tag(args) => history::tag(&open(&cli)?, args, &cli.actor, out),
+        Command::Defects(args) => history::defects(&open(&cli)?, args, out),
+        Command::Fsck => maintenance::fsck(&open(&cli)?, out),
+        Command::Gc(args) => maintenance::gc(&open(&cli)?, args, &cli.actor, out),
+        Command::Export(cmd) => maintenance::export(&open(&cli)?, cmd, out),
+        Command::Key(cmd) => maintenance::key(&open(&cli)?, cmd, &cli.actor, out),
+        Command::Sign(args) => maintenance::sign(&open(&cli)?, args, out),
+        Command::Bench(cmd) => crate::bench::run(cmd, out),
+        Command::CrashChild { seed } => crate::crash::child(&cli.store, *seed)
+            .with_context(|| format!("crash child in {}", cli.store.display())),
+    }
+}

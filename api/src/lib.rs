@@ -1,0 +1,20 @@
+//! The `twinvault` CLI (and, with the API issue, the gRPC server): argument parsing,
+//! configuration, output in text or JSON, and the wiring from commands to the store
+//! and the jobs.
+//!
+//! ```no_run
+//! use clap::Parser;
+//! let cli = twinvault_api::cli::Cli::parse_from(["twinvault", "--store", "/tmp/tv", "init"]);
+//! twinvault_api::run(cli).unwrap();
+//! ```
+
+pub mod bench;
+pub mod cli;
+mod commands;
+pub mod crash;
+pub mod demo;
+pub mod demo_data;
+mod output;
+
+pub use commands::run;
+pub use output::Output;
