@@ -5,10 +5,19 @@ use std::path::PathBuf;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
 #[derive(Debug, Parser)]
-#[command(name = "twinvault", version, about = "Versioned, content-addressed digital twins of infrastructure assets")]
+#[command(
+    name = "twinvault",
+    version,
+    about = "Versioned, content-addressed digital twins of infrastructure assets"
+)]
 pub struct Cli {
     /// The store folder.
-    #[arg(long, global = true, env = "TWINVAULT_STORE", default_value = "./twinvault-data")]
+    #[arg(
+        long,
+        global = true,
+        env = "TWINVAULT_STORE",
+        default_value = "./twinvault-data"
+    )]
     pub store: PathBuf,
     /// Print JSON instead of text.
     #[arg(long, global = true)]

@@ -36,7 +36,11 @@ pub fn child(dir: &Path, seed: u64) -> anyhow::Result<()> {
     loop {
         // Damage a few voxels so each version writes a few new bricks.
         for _ in 0..rng.gen_range(1..4) {
-            let (x, y, z) = (rng.gen_range(0..32), rng.gen_range(0..32), rng.gen_range(0..32));
+            let (x, y, z) = (
+                rng.gen_range(0..32),
+                rng.gen_range(0..32),
+                rng.gen_range(0..32),
+            );
             grid.voxel_mut(x, y, z)[0] += 1.0;
         }
         let (field, _) = write_grid(store.objects(), &grid, 8, FieldConfig::default())?;
@@ -79,16 +83,32 @@ impl CrashReport {
 }
 
 /// Runs `rounds` kill rounds of `exe __crash-child` on a store in `dir`.
-pub fn run_rounds(exe: &Path, dir: &Path, rounds: usize, seed: u64, mut progress: impl FnMut(usize)) -> anyhow::Result<CrashReport> {
+pub fn run_rounds(
+    exe: &Path,
+    dir: &Path,
+    rounds: usize,
+    seed: u64,
+    mut progress: impl FnMut(usize),
+) -> anyhow::Result<CrashReport> {
     let store_dir: PathBuf = dir.join("crash-store");
     let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
-    let mut report = CrashReport { rounds, commits_reported: 0, commits_missing: 0, fsck_failures: 0, problems: vec![] };
+    let mut report = CrashReport {
+        rounds,
+        commits_reported: 0,
+        commits_missing: 0,
+        fsck_failures: 0,
+        problems: vec![],
+    };
     let mut reported: Vec<ObjectId> = Vec::new();
     for round in 0..rounds {
         let mut child = Command::new(exe)
             .args(["--store"])
             .arg(&store_dir)
-            .args(["__crash-child", "--seed", &(seed + round as u64).to_string()])
+            .args([
+                "__crash-child",
+                "--seed",
+                &(seed + round as u64).to_string(),
+            ])
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()
@@ -98,7 +118,10 @@ pub fn run_rounds(exe: &Path, dir: &Path, rounds: usize, seed: u64, mut progress
             BufReader::new(stdout)
                 .lines()
                 .map_while(Result::ok)
-                .filter_map(|l| l.strip_prefix("committed ").and_then(|id| id.parse::<ObjectId>().ok()))
+                .filter_map(|l| {
+                    l.strip_prefix("committed ")
+                        .and_then(|id| id.parse::<ObjectId>().ok())
+                })
                 .collect::<Vec<_>>()
         });
         // Kill at a random moment: during open, mid-commit, between commits.
@@ -115,22 +138,32 @@ pub fn run_rounds(exe: &Path, dir: &Path, rounds: usize, seed: u64, mut progress
         }
         child.kill()?;
         child.wait()?;
-        let ids = reader.join().map_err(|_| anyhow::anyhow!("reader thread panicked"))?;
+        let ids = reader
+            .join()
+            .map_err(|_| anyhow::anyhow!("reader thread panicked"))?;
         report.commits_reported += ids.len();
 
         let store = Store::open(&store_dir)?;
         let fsck = store.fsck()?;
         if !fsck.is_clean() {
             report.fsck_failures += 1;
-            report.problems.extend(fsck.problems.iter().map(|p| format!("round {round}: {p}")));
+            report
+                .problems
+                .extend(fsck.problems.iter().map(|p| format!("round {round}: {p}")));
         }
         // This round's commits in full now; every earlier one again at the end.
         let last_round = round + 1 == rounds;
-        let to_check = if last_round { reported.iter().chain(&ids).copied().collect() } else { ids.clone() };
+        let to_check = if last_round {
+            reported.iter().chain(&ids).copied().collect()
+        } else {
+            ids.clone()
+        };
         for id in to_check {
             if store.version(&id).is_err() {
                 report.commits_missing += 1;
-                report.problems.push(format!("round {round}: reported commit {id} is missing"));
+                report
+                    .problems
+                    .push(format!("round {round}: reported commit {id} is missing"));
             }
         }
         reported.extend(ids);

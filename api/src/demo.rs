@@ -7,8 +7,8 @@ use std::path::Path;
 
 use serde::Serialize;
 use twinvault_schema::record::{
-    AssetKind, Component, ComponentKind, Defect, DefectClass, DefectSet, Epoch, FieldConfig, JobSpec, Measurement,
-    Metric, Parameter, TwinVersion,
+    AssetKind, Component, ComponentKind, Defect, DefectClass, DefectSet, Epoch, FieldConfig,
+    JobSpec, Measurement, Metric, Parameter, TwinVersion,
 };
 use twinvault_schema::time::{date_to_unix, parse_date, parse_instant};
 use twinvault_schema::{Grid, Mesh, ObjectId};
@@ -87,7 +87,12 @@ const STEPS: [Step; 3] = [
         date: "2027-01-15",
         message: "as-built twin, first inspection",
         damage: |_, _| {},
-        defects: |d| vec![crack(1, d, 120.0, 0.15), area_defect(2, DefectClass::Efflorescence, d, 0.04, 0.0)],
+        defects: |d| {
+            vec![
+                crack(1, d, 120.0, 0.15),
+                area_defect(2, DefectClass::Efflorescence, d, 0.04, 0.0),
+            ]
+        },
     },
     Step {
         date: "2027-04-15",
@@ -112,7 +117,12 @@ const STEPS: [Step; 3] = [
             carve_spall(grid, [44, 40, 42], 3);
             dent_mesh(mesh, [2.2, 2.0], 0.2, 0.03);
         },
-        defects: |d| vec![crack(1, d, 260.0, 0.34), area_defect(3, DefectClass::Spalling, d, 0.05, 24.0)],
+        defects: |d| {
+            vec![
+                crack(1, d, 260.0, 0.34),
+                area_defect(3, DefectClass::Spalling, d, 0.05, 24.0),
+            ]
+        },
     },
 ];
 
@@ -150,13 +160,22 @@ pub fn build(store: &Store) -> anyhow::Result<DemoSummary> {
     let mut parent: Option<ObjectId> = None;
     let mut versions = Vec::new();
     for step in &STEPS {
-        let epoch = Epoch { date: step.date.into(), source: "demo".into(), ..Default::default() };
+        let epoch = Epoch {
+            date: step.date.into(),
+            source: "demo".into(),
+            ..Default::default()
+        };
         let epoch_id = store.add_epoch(ASSET, &epoch, ACTOR)?;
         (step.damage)(&mut grid, &mut mesh);
-        let (field, _) = write_grid(store.objects(), &grid, 16, FieldConfig {
-            channel_layout: "density,r,g,b".into(),
-            ..Default::default()
-        })?;
+        let (field, _) = write_grid(
+            store.objects(),
+            &grid,
+            16,
+            FieldConfig {
+                channel_layout: "density,r,g,b".into(),
+                ..Default::default()
+            },
+        )?;
         let (mesh_tree, tree) = write_mesh(store.objects(), &mesh, 0.8)?;
         let committed = store.commit(NewVersion {
             asset: ASSET,
@@ -168,27 +187,51 @@ pub fn build(store: &Store) -> anyhow::Result<DemoSummary> {
                 job: Some(JobSpec {
                     kind: "demo".into(),
                     inputs: vec![epoch_id.to_ref()],
-                    parameters: vec![Parameter { name: "brick_size".into(), value: "16".into() }],
+                    parameters: vec![Parameter {
+                        name: "brick_size".into(),
+                        value: "16".into(),
+                    }],
                     code_version: twinvault_compute::CODE_VERSION.into(),
                     seed: 1,
                 }),
-                metrics: vec![Metric { name: "mesh_tiles".into(), value: tree.tiles.len() as f64, unit: "".into() }],
+                metrics: vec![Metric {
+                    name: "mesh_tiles".into(),
+                    value: tree.tiles.len() as f64,
+                    unit: "".into(),
+                }],
                 author: ACTOR.into(),
                 valid_time: date_to_unix(parse_date(step.date)?),
                 message: step.message.into(),
                 ..Default::default()
             },
             branch: Some("main"),
-            defects: Some(DefectSet { epoch_date: step.date.into(), defects: (step.defects)(step.date) }),
+            defects: Some(DefectSet {
+                epoch_date: step.date.into(),
+                defects: (step.defects)(step.date),
+            }),
             actor: ACTOR,
         })?;
         parent = Some(committed.id);
-        versions.push(DemoVersion { id: committed.id.to_hex(), epoch: step.date.into(), message: step.message.into() });
+        versions.push(DemoVersion {
+            id: committed.id.to_hex(),
+            epoch: step.date.into(),
+            message: step.message.into(),
+        });
     }
-    store.set_ref(ASSET, RefKind::Tag, "as-built", &versions[0].id, "authority")?;
+    store.set_ref(
+        ASSET,
+        RefKind::Tag,
+        "as-built",
+        &versions[0].id,
+        "authority",
+    )?;
     store.set_ref(ASSET, RefKind::Name, "accepted", "main", "authority")?;
 
-    let log = store.log(ASSET, "main", 10)?.iter().map(|(id, _)| id.to_hex()).collect();
+    let log = store
+        .log(ASSET, "main", 10)?
+        .iter()
+        .map(|(id, _)| id.to_hex())
+        .collect();
     let diff_first_last = store.diff(ASSET, "as-built", "main")?;
     let as_of = store
         .as_of(ASSET, parse_instant("2027-05-01")?)?
@@ -201,7 +244,10 @@ pub fn build(store: &Store) -> anyhow::Result<DemoSummary> {
         log,
         diff_first_last,
         as_of_2027_05_01: as_of,
-        crack_track: crack.iter().map(|m| (m.epoch_date.clone(), m.length_mm, m.max_width_mm)).collect(),
+        crack_track: crack
+            .iter()
+            .map(|m| (m.epoch_date.clone(), m.length_mm, m.max_width_mm))
+            .collect(),
         fsck_clean: fsck.is_clean(),
         fsck_objects: fsck.objects_checked,
         audit_entries: fsck.audit_entries,
@@ -223,6 +269,9 @@ pub fn clear_previous(dir: &Path) -> anyhow::Result<()> {
         std::fs::remove_dir_all(dir)?;
         Ok(())
     } else {
-        anyhow::bail!("{}: exists and is not a previous demo store; choose another --out", dir.display())
+        anyhow::bail!(
+            "{}: exists and is not a previous demo store; choose another --out",
+            dir.display()
+        )
     }
 }

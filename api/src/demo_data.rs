@@ -42,9 +42,14 @@ pub fn deck_field(n: usize, seed: u64) -> Grid {
             for x in 0..n {
                 let texture = smooth_noise(x, y, z, 4, seed);
                 let inside = (lo..hi).contains(&z);
-                let density = if inside { 20.0 + 5.0 * texture } else { 0.02 * texture };
+                let density = if inside {
+                    20.0 + 5.0 * texture
+                } else {
+                    0.02 * texture
+                };
                 let grey = 0.55 + 0.2 * texture;
-                grid.voxel_mut(x, y, z).copy_from_slice(&[density, grey, grey, grey * 0.95]);
+                grid.voxel_mut(x, y, z)
+                    .copy_from_slice(&[density, grey, grey, grey * 0.95]);
             }
         }
     }
@@ -116,7 +121,12 @@ mod tests {
         let before = deck_field(32, 1);
         let mut after = before.clone();
         carve_spall(&mut after, [16, 16, 16], 2);
-        let changed = before.data.iter().zip(&after.data).filter(|(a, b)| a != b).count();
+        let changed = before
+            .data
+            .iter()
+            .zip(&after.data)
+            .filter(|(a, b)| a != b)
+            .count();
         assert_eq!(changed, 33 * 4, "a radius-2 ball holds 33 voxels");
         let mut mesh = deck_mesh(4, 4.0, 1.0);
         dent_mesh(&mut mesh, [2.0, 2.0], 1.1, 0.1);

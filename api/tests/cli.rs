@@ -17,15 +17,24 @@ fn ok_json(store: &Path, args: &[&str]) -> serde_json::Value {
     let mut all = vec!["--json"];
     all.extend_from_slice(args);
     let out = twinvault(store, &all);
-    assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
-    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{args:?}: {e}: {}", String::from_utf8_lossy(&out.stdout)))
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("{args:?}: {e}: {}", String::from_utf8_lossy(&out.stdout)))
 }
 
 fn fails_with(store: &Path, args: &[&str], needle: &str) {
     let out = twinvault(store, args);
     assert!(!out.status.success(), "{args:?} succeeded");
     let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(err.trim().lines().count(), 1, "{args:?}: not one line: {err}");
+    assert_eq!(
+        err.trim().lines().count(),
+        1,
+        "{args:?}: not one line: {err}"
+    );
     assert!(err.contains(needle), "{args:?}: {err:?} lacks {needle:?}");
 }
 
@@ -37,7 +46,11 @@ fn demo_then_history_commands() {
         .arg(dir.path().join("demo"))
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let demo: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(dir.path().join("demo/demo-report.html").exists());
     assert!(dir.path().join("demo/parquet/versions.parquet").exists());
@@ -49,18 +62,31 @@ fn demo_then_history_commands() {
     assert_eq!(log.as_array().unwrap().len(), 3);
     assert_eq!(log[0]["id"], versions[2]["id"]);
 
-    let shown = ok_json(&store, &["show", "--asset", "demo-bridge", "--as-of", "2027-05-01"]);
+    let shown = ok_json(
+        &store,
+        &["show", "--asset", "demo-bridge", "--as-of", "2027-05-01"],
+    );
     assert_eq!(shown["id"], versions[1]["id"]);
-    let diff = ok_json(&store, &["diff", "--asset", "demo-bridge", "as-built", "main"]);
+    let diff = ok_json(
+        &store,
+        &["diff", "--asset", "demo-bridge", "as-built", "main"],
+    );
     assert_eq!(diff["defects_added"], serde_json::json!([3]));
     assert!(!diff["changed_bricks"].as_array().unwrap().is_empty());
 
-    let track = ok_json(&store, &["defects", "--asset", "demo-bridge", "--track", "1"]);
+    let track = ok_json(
+        &store,
+        &["defects", "--asset", "demo-bridge", "--track", "1"],
+    );
     assert_eq!(track["measurements"].as_array().unwrap().len(), 3);
     let fsck = ok_json(&store, &["fsck"]);
     assert_eq!(fsck["problems"], serde_json::json!([]));
     let gc = ok_json(&store, &["gc", "--dry-run", "--grace-secs", "0"]);
-    assert_eq!(gc["freed"], serde_json::json!([]), "demo objects are all reachable");
+    assert_eq!(
+        gc["freed"],
+        serde_json::json!([]),
+        "demo objects are all reachable"
+    );
     // The demo again into the same folder replaces its own previous run.
     let again = Command::new(env!("CARGO_BIN_EXE_twinvault"))
         .args(["--json", "demo", "--out"])
@@ -69,7 +95,10 @@ fn demo_then_history_commands() {
         .unwrap();
     assert!(again.status.success());
     let again: serde_json::Value = serde_json::from_slice(&again.stdout).unwrap();
-    assert_eq!(again["summary"]["versions"], demo["summary"]["versions"], "same inputs, same version hashes");
+    assert_eq!(
+        again["summary"]["versions"], demo["summary"]["versions"],
+        "same inputs, same version hashes"
+    );
 }
 
 #[test]
@@ -82,26 +111,64 @@ fn bad_input_is_one_clear_line_and_changes_nothing() {
     let store = dir.path().join("store");
     assert!(twinvault(&store, &["init"]).status.success());
     fails_with(&store, &["init"], "already exists");
-    assert!(twinvault(&store, &["asset", "create", "b1", "--kind", "bridge"]).status.success());
-    fails_with(&store, &["asset", "create", "b1", "--kind", "bridge"], "already exists");
-    fails_with(&store, &["asset", "create", "Bad Name", "--kind", "bridge"], "asset name");
+    assert!(
+        twinvault(&store, &["asset", "create", "b1", "--kind", "bridge"])
+            .status
+            .success()
+    );
+    fails_with(
+        &store,
+        &["asset", "create", "b1", "--kind", "bridge"],
+        "already exists",
+    );
+    fails_with(
+        &store,
+        &["asset", "create", "Bad Name", "--kind", "bridge"],
+        "asset name",
+    );
     fails_with(&store, &["log", "--asset", "b1"], "does not resolve");
-    fails_with(&store, &["tag", "--asset", "b1", "v1", "--rev", "0123456789abcdef"], "does not resolve");
+    fails_with(
+        &store,
+        &["tag", "--asset", "b1", "v1", "--rev", "0123456789abcdef"],
+        "does not resolve",
+    );
     fails_with(&store, &["show", "--asset", "nope"], "does not exist");
     let before = ok_json(&store, &["fsck"]);
-    assert_eq!(before["audit_entries"], 1, "only the asset creation was recorded");
+    assert_eq!(
+        before["audit_entries"], 1,
+        "only the asset creation was recorded"
+    );
 }
 
 #[test]
 fn tags_are_permanent() {
     let dir = tempfile::tempdir().unwrap();
     let demo = dir.path().join("demo");
-    let out = Command::new(env!("CARGO_BIN_EXE_twinvault")).args(["demo", "--out"]).arg(&demo).output().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_twinvault"))
+        .args(["demo", "--out"])
+        .arg(&demo)
+        .output()
+        .unwrap();
     assert!(out.status.success());
     let store = demo.join("store");
-    fails_with(&store, &["tag", "--asset", "demo-bridge", "as-built", "--rev", "main"], "already exists");
+    fails_with(
+        &store,
+        &["tag", "--asset", "demo-bridge", "as-built", "--rev", "main"],
+        "already exists",
+    );
     let shown = ok_json(&store, &["show", "--asset", "demo-bridge", "tags/as-built"]);
     assert_eq!(shown["valid_time"], "2027-01-15T00:00:00Z");
-    let named = ok_json(&store, &["tag", "--asset", "demo-bridge", "--named", "accepted", "--rev", "as-built"]);
+    let named = ok_json(
+        &store,
+        &[
+            "tag",
+            "--asset",
+            "demo-bridge",
+            "--named",
+            "accepted",
+            "--rev",
+            "as-built",
+        ],
+    );
     assert_eq!(named["target"], shown["id"], "named versions move");
 }

@@ -10,5 +10,8 @@ fn sigkilled_commits_are_whole_or_absent() {
     let exe = Path::new(env!("CARGO_BIN_EXE_twinvault"));
     let report = twinvault_api::crash::run_rounds(exe, dir.path(), 6, 42, |_| {}).unwrap();
     assert!(report.passed(), "{report:#?}");
-    assert!(report.commits_reported > 0, "no commit finished before the kills: {report:#?}");
+    assert!(
+        report.commits_reported > 0,
+        "no commit finished before the kills: {report:#?}"
+    );
 }

@@ -68,7 +68,11 @@ pub fn versions() -> SchemaRef {
         utf8("defects_id", true),
         Field::new(
             "metrics",
-            DataType::List(Arc::new(Field::new("item", DataType::Struct(metric), false))),
+            DataType::List(Arc::new(Field::new(
+                "item",
+                DataType::Struct(metric),
+                false,
+            ))),
             false,
         ),
         utf8("signed_by", true),

@@ -101,7 +101,9 @@ mod tests {
         }
         .encode_to_vec();
         let err = decode_record::<Epoch>(&future).unwrap_err();
-        assert!(matches!(err, SchemaError::FutureSchema { found, .. } if found == SCHEMA_VERSION + 1));
+        assert!(
+            matches!(err, SchemaError::FutureSchema { found, .. } if found == SCHEMA_VERSION + 1)
+        );
         assert!(err.to_string().contains("newer than this build"));
 
         let epoch = encode_record(&Epoch::default());

@@ -87,10 +87,14 @@ fn field_numbers_are_never_reused() {
     for line in &locked {
         let (message, field, number) = parse_lock_line(line);
         if let Some(other) = numbers_seen.insert((message.clone(), number), field.clone()) {
-            problems.push(format!("{message}: number {number} locked twice ({other}, {field})"));
+            problems.push(format!(
+                "{message}: number {number} locked twice ({other}, {field})"
+            ));
         }
         let Some(m) = messages.get(&message) else {
-            problems.push(format!("{message} was removed; keep it (deprecated) instead"));
+            problems.push(format!(
+                "{message} was removed; keep it (deprecated) instead"
+            ));
             continue;
         };
         match m.fields.get(&field) {
@@ -112,16 +116,20 @@ fn field_numbers_are_never_reused() {
     // A current field whose number was locked under another name is a reuse.
     for (message, m) in &messages {
         for (field, number) in &m.fields {
-            if let Some(locked_name) = numbers_seen.get(&(message.clone(), *number)) {
-                if locked_name != field {
-                    problems.push(format!(
-                        "{message}: number {number} reused by {field} (was {locked_name})"
-                    ));
-                }
+            if let Some(locked_name) = numbers_seen.get(&(message.clone(), *number))
+                && locked_name != field
+            {
+                problems.push(format!(
+                    "{message}: number {number} reused by {field} (was {locked_name})"
+                ));
             }
         }
     }
-    assert!(problems.is_empty(), "schema compatibility broken:\n{}", problems.join("\n"));
+    assert!(
+        problems.is_empty(),
+        "schema compatibility broken:\n{}",
+        problems.join("\n")
+    );
 
     let locked_set: BTreeSet<&str> = locked.iter().copied().collect();
     let missing: Vec<String> = current_lock_lines(&messages)
@@ -204,7 +212,6 @@ fn records_of_schema_v1_still_decode() {
     let defect_bytes = std::fs::read(dir.join("defect_set.v1.bin")).unwrap();
     let defects: DefectSet = decode_record(&defect_bytes).unwrap();
     assert_eq!(defects, fixture_defects());
-    assert!(SCHEMA_VERSION >= 1);
 }
 
 #[test]

@@ -110,7 +110,9 @@ impl Store {
                 return Err(broken(format!("found entry {} (key {key_seq})", entry.seq)));
             }
             if entry.prev_hash != prev {
-                return Err(broken("prev_hash does not match the previous entry's hash".into()));
+                return Err(broken(
+                    "prev_hash does not match the previous entry's hash".into(),
+                ));
             }
             prev = *ObjectId::of(&v).as_bytes();
             expected_seq += 1;
@@ -127,7 +129,10 @@ impl Store {
                 if expected_seq == 0 || seq != expected_seq - 1 || hash != prev {
                     return Err(StoreError::AuditChain {
                         seq: expected_seq,
-                        reason: format!("head names entry {seq}, chain ends at {}", expected_seq.saturating_sub(1)),
+                        reason: format!(
+                            "head names entry {seq}, chain ends at {}",
+                            expected_seq.saturating_sub(1)
+                        ),
                     });
                 }
                 Ok(expected_seq)

@@ -24,7 +24,8 @@ pub fn cut_bricks(grid: &Grid, brick_size: usize) -> Vec<Brick> {
                 let origin = [bx * brick_size, by * brick_size, bz * brick_size];
                 let extent: [usize; 3] =
                     std::array::from_fn(|a| brick_size.min(grid.dims[a] - origin[a]));
-                let mut values = Vec::with_capacity(extent.iter().product::<usize>() * grid.channels * 4);
+                let mut values =
+                    Vec::with_capacity(extent.iter().product::<usize>() * grid.channels * 4);
                 for z in origin[2]..origin[2] + extent[2] {
                     for y in origin[1]..origin[1] + extent[1] {
                         let row = grid.offset(origin[0], y, z);
@@ -63,7 +64,10 @@ pub fn write_grid(
             ),
         ));
     }
-    let encoded: Vec<Vec<u8>> = cut_bricks(grid, brick_size).iter().map(encode_record).collect();
+    let encoded: Vec<Vec<u8>> = cut_bricks(grid, brick_size)
+        .iter()
+        .map(encode_record)
+        .collect();
     let ids = objects.put_many(encoded.iter().map(Vec::as_slice))?;
     let tree = FieldTree {
         geometry: Some(GridGeometry {
@@ -100,22 +104,30 @@ fn tree_dims(tree_id: &ObjectId, tree: &FieldTree) -> Result<([usize; 3], [f64; 
         location: "FieldTree".into(),
         reason,
     };
-    let geometry = tree.geometry.as_ref().ok_or_else(|| bad("geometry is unset".into()))?;
-    let dims: [u32; 3] = geometry
-        .dims
-        .as_slice()
-        .try_into()
-        .map_err(|_| bad(format!("geometry.dims has {} entries, not 3", geometry.dims.len())))?;
+    let geometry = tree
+        .geometry
+        .as_ref()
+        .ok_or_else(|| bad("geometry is unset".into()))?;
+    let dims: [u32; 3] = geometry.dims.as_slice().try_into().map_err(|_| {
+        bad(format!(
+            "geometry.dims has {} entries, not 3",
+            geometry.dims.len()
+        ))
+    })?;
     let dims = dims.map(|d| d as usize);
     let b = tree.brick_size as usize;
-    let expected: usize = if b == 0 { 0 } else { brick_counts(dims, b).iter().product() };
+    let expected: usize = if b == 0 {
+        0
+    } else {
+        brick_counts(dims, b).iter().product()
+    };
     if b == 0 || tree.bricks.len() != expected {
         return Err(bad(format!(
             "{} bricks listed, {expected} expected for dims {dims:?} and brick_size {b}",
             tree.bricks.len()
         )));
     }
-    let o = geometry.origin.clone().unwrap_or_default();
+    let o = geometry.origin.unwrap_or_default();
     Ok((dims, [o.x, o.y, o.z], geometry.voxel_size))
 }
 
@@ -144,12 +156,19 @@ fn paste_brick(grid: &mut Grid, brick: &Brick) -> Result<(), String> {
         return Err("origin and extent must have 3 entries".into());
     };
     let (origin, extent) = (origin.map(|v| v as usize), extent.map(|v| v as usize));
-    if (0..3).any(|a| origin[a] + extent[a] > grid.dims[a]) || brick.channels as usize != grid.channels {
-        return Err(format!("brick at {origin:?} size {extent:?} does not fit the grid"));
+    if (0..3).any(|a| origin[a] + extent[a] > grid.dims[a])
+        || brick.channels as usize != grid.channels
+    {
+        return Err(format!(
+            "brick at {origin:?} size {extent:?} does not fit the grid"
+        ));
     }
     let row_len = extent[0] * grid.channels;
     if brick.values_f32_le.len() != row_len * extent[1] * extent[2] * 4 {
-        return Err(format!("{} value bytes for extent {extent:?}", brick.values_f32_le.len()));
+        return Err(format!(
+            "{} value bytes for extent {extent:?}",
+            brick.values_f32_le.len()
+        ));
     }
     let mut values = brick
         .values_f32_le
@@ -169,7 +188,8 @@ fn paste_brick(grid: &mut Grid, brick: &Brick) -> Result<(), String> {
 /// Indices (in tree order) of the bricks that differ between two trees of the same
 /// geometry; `None` when the geometries differ and bricks do not correspond.
 pub fn changed_bricks(a: &FieldTree, b: &FieldTree) -> Option<Vec<u32>> {
-    if a.geometry != b.geometry || a.brick_size != b.brick_size || a.bricks.len() != b.bricks.len() {
+    if a.geometry != b.geometry || a.brick_size != b.brick_size || a.bricks.len() != b.bricks.len()
+    {
         return None;
     }
     Some(
@@ -221,7 +241,11 @@ mod tests {
             child.voxel_mut(x, y, z)[0] += 1.0;
         }
         let (_, tree) = write_grid(&objects, &child, 8, FieldConfig::default()).unwrap();
-        assert_eq!(objects.stats().objects() - before, 3 + 1, "3 bricks + 1 tree");
+        assert_eq!(
+            objects.stats().objects() - before,
+            3 + 1,
+            "3 bricks + 1 tree"
+        );
         assert_eq!(changed_bricks(&parent, &tree).unwrap(), vec![0, 1, 63]);
     }
 }

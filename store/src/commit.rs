@@ -23,7 +23,8 @@ pub struct NewVersion<'a> {
     pub asset: &'a str,
     /// The record; `asset_id` is filled in, `defects` is set from `defects` below.
     pub version: TwinVersion,
-    /// The branch to advance; its current target must be the first parent.
+    /// The branch to advance; its current target must be the first parent. A
+    /// branch that does not exist yet is created at this version.
     pub branch: Option<&'a str>,
     /// Defects observed at this version's epoch; indexed into tracks.
     pub defects: Option<DefectSet>,
@@ -63,16 +64,19 @@ impl Store {
             ("mesh tree", version.mesh.as_ref()),
             ("defect set", version.defects.as_ref()),
         ];
-        let masks = version.change_masks.iter().map(|m| ("change mask", Some(m)));
+        let masks = version
+            .change_masks
+            .iter()
+            .map(|m| ("change mask", Some(m)));
         for (what, r) in singles.into_iter().chain(masks) {
-            if let Some(target) = ObjectId::from_ref(r)? {
-                if !self.objects().contains(&target)? {
-                    return Err(StoreError::DanglingReference {
-                        version: label.to_string(),
-                        what,
-                        target,
-                    });
-                }
+            if let Some(target) = ObjectId::from_ref(r)?
+                && !self.objects().contains(&target)?
+            {
+                return Err(StoreError::DanglingReference {
+                    version: label.to_string(),
+                    what,
+                    target,
+                });
             }
         }
         Ok(())
@@ -129,8 +133,11 @@ impl Store {
             if let Some(branch) = new.branch {
                 let key = ref_key(&asset, RefKind::Branch, branch);
                 let actual = refs.get(&key)?.and_then(|v| ObjectId::from_slice(&v).ok());
-                if actual != first_parent {
-                    return Err(ConflictableTransactionError::Abort(Refusal::Stale { actual }));
+                // A branch that does not exist yet starts at the first parent.
+                if actual.is_some() && actual != first_parent {
+                    return Err(ConflictableTransactionError::Abort(Refusal::Stale {
+                        actual,
+                    }));
                 }
                 refs.insert(key, id.as_bytes().as_slice())?;
                 if branch == "main" {
@@ -146,8 +153,21 @@ impl Store {
                 tracks.insert(key, encode_record(&track))?;
                 observations.insert(row.observation_key.as_slice(), row.measurement.as_slice())?;
             }
-            let detail = format!("branch={} parents={}", new.branch.unwrap_or("-"), version.parents.len());
-            append_audit(meta, audit, AuditNote::new(new.actor, "version.commit", &format!("{}@{}", new.asset, id.to_hex()), &detail))?;
+            let detail = format!(
+                "branch={} parents={}",
+                new.branch.unwrap_or("-"),
+                version.parents.len()
+            );
+            append_audit(
+                meta,
+                audit,
+                AuditNote::new(
+                    new.actor,
+                    "version.commit",
+                    &format!("{}@{}", new.asset, id.to_hex()),
+                    &detail,
+                ),
+            )?;
             Ok(())
         });
         match result {
@@ -188,13 +208,21 @@ impl Store {
             party: sig.party.clone(),
             reason: reason.to_string(),
         };
-        let registered = self.party(&sig.party)?.ok_or_else(|| bad("party is not registered"))?;
+        let registered = self
+            .party(&sig.party)?
+            .ok_or_else(|| bad("party is not registered"))?;
         if registered.public_key != sig.public_key {
             return Err(bad("key differs from the party's registered key"));
         }
-        let key_bytes: [u8; 32] = sig.public_key.as_slice().try_into().map_err(|_| bad("key is not 32 bytes"))?;
-        let key = VerifyingKey::from_bytes(&key_bytes).map_err(|_| bad("key is not an ed25519 point"))?;
-        let signature = ed25519_dalek::Signature::from_slice(&sig.signature).map_err(|_| bad("malformed signature"))?;
+        let key_bytes: [u8; 32] = sig
+            .public_key
+            .as_slice()
+            .try_into()
+            .map_err(|_| bad("key is not 32 bytes"))?;
+        let key =
+            VerifyingKey::from_bytes(&key_bytes).map_err(|_| bad("key is not an ed25519 point"))?;
+        let signature = ed25519_dalek::Signature::from_slice(&sig.signature)
+            .map_err(|_| bad("malformed signature"))?;
         key.verify(id.as_bytes(), &signature)
             .map_err(|_| bad("signature does not match the version hash"))?;
         Ok(Some(sig))
@@ -270,7 +298,10 @@ fn check_defects(defects: &DefectSet) -> Result<()> {
         if !seen.insert(d.track_id) {
             return Err(StoreError::invalid(
                 "defect_set.defects.track_id",
-                format!("track {} appears twice in epoch {}", d.track_id, defects.epoch_date),
+                format!(
+                    "track {} appears twice in epoch {}",
+                    d.track_id, defects.epoch_date
+                ),
             ));
         }
     }
@@ -283,7 +314,11 @@ struct TrackRow {
     measurement: Vec<u8>,
 }
 
-fn defect_rows(asset: &crate::keys::AssetId, set: &DefectSet, version: &TwinVersion) -> Vec<TrackRow> {
+fn defect_rows(
+    asset: &crate::keys::AssetId,
+    set: &DefectSet,
+    version: &TwinVersion,
+) -> Vec<TrackRow> {
     set.defects
         .iter()
         .map(|d| {

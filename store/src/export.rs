@@ -6,8 +6,8 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use arrow_array::builder::{
-    Date32Builder, Float64Builder, ListBuilder, StringBuilder, StructBuilder, TimestampSecondBuilder,
-    UInt32Builder, UInt64Builder,
+    Date32Builder, Float64Builder, ListBuilder, StringBuilder, StructBuilder,
+    TimestampSecondBuilder, UInt32Builder, UInt64Builder,
 };
 use arrow_array::{ArrayRef, RecordBatch};
 use arrow_schema::{DataType, Field, SchemaRef};
@@ -15,7 +15,9 @@ use parquet::arrow::ArrowWriter;
 use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::properties::WriterProperties;
 use twinvault_schema::arrow as tables;
-use twinvault_schema::record::{AuditEntry, DefectClass, DefectSet, Epoch, Job, JobState, Measurement, Signature, TwinVersion};
+use twinvault_schema::record::{
+    AuditEntry, DefectClass, DefectSet, Epoch, Job, JobState, Measurement, Signature, TwinVersion,
+};
 use twinvault_schema::{ObjectId, decode_record, time};
 
 use crate::keys::{ASSET_ID_LEN, VersionEntry};
@@ -44,7 +46,11 @@ fn hex_ref(r: Option<&twinvault_schema::record::ObjectRef>) -> Option<String> {
 
 fn class_name(class: i32) -> String {
     DefectClass::try_from(class)
-        .map(|c| c.as_str_name().trim_start_matches("DEFECT_CLASS_").to_ascii_lowercase())
+        .map(|c| {
+            c.as_str_name()
+                .trim_start_matches("DEFECT_CLASS_")
+                .to_ascii_lowercase()
+        })
         .unwrap_or_else(|_| format!("class-{class}"))
 }
 
@@ -65,14 +71,21 @@ impl Store {
 
     fn signed_by(&self, id: &ObjectId) -> Result<Option<String>> {
         Ok(self.trees.signatures.get(id.as_bytes())?.and_then(|b| {
-            prost::Message::decode(b.as_ref()).ok().map(|s: Signature| s.party)
+            prost::Message::decode(b.as_ref())
+                .ok()
+                .map(|s: Signature| s.party)
         }))
     }
 
     fn versions_batch(&self) -> Result<RecordBatch> {
         let metric_fields = tables::metric_fields();
-        let (mut asset, mut id, mut epoch, mut author, mut message) =
-            (StringBuilder::new(), StringBuilder::new(), StringBuilder::new(), StringBuilder::new(), StringBuilder::new());
+        let (mut asset, mut id, mut epoch, mut author, mut message) = (
+            StringBuilder::new(),
+            StringBuilder::new(),
+            StringBuilder::new(),
+            StringBuilder::new(),
+            StringBuilder::new(),
+        );
         let (mut job_kind, mut code, mut field, mut mesh, mut defects, mut signed) = (
             StringBuilder::new(),
             StringBuilder::new(),
@@ -81,15 +94,22 @@ impl Store {
             StringBuilder::new(),
             StringBuilder::new(),
         );
-        let mut parents = ListBuilder::new(StringBuilder::new())
-            .with_field(Arc::new(Field::new("item", DataType::Utf8, false)));
-        let mut metrics = ListBuilder::new(StructBuilder::from_fields(metric_fields.clone(), 0))
-            .with_field(Arc::new(Field::new("item", DataType::Struct(metric_fields), false)));
+        let mut parents = ListBuilder::new(StringBuilder::new()).with_field(Arc::new(Field::new(
+            "item",
+            DataType::Utf8,
+            false,
+        )));
+        let mut metrics =
+            ListBuilder::new(StructBuilder::from_fields(metric_fields.clone(), 0)).with_field(
+                Arc::new(Field::new("item", DataType::Struct(metric_fields), false)),
+            );
         let mut valid = ts();
         for kv in self.trees.versions.iter() {
             let (k, v) = kv?;
             let vid = ObjectId::from_slice(&k)?;
-            let Some(entry) = VersionEntry::decode(&v) else { continue };
+            let Some(entry) = VersionEntry::decode(&v) else {
+                continue;
+            };
             let version: TwinVersion = self.objects().get_record(&vid)?;
             asset.append_value(self.slug_or_hex(&entry.asset));
             id.append_value(vid.to_hex());
@@ -108,9 +128,15 @@ impl Store {
             defects.append_option(hex_ref(version.defects.as_ref()));
             for m in &version.metrics {
                 let s = metrics.values();
-                s.field_builder::<StringBuilder>(0).map(|b| b.append_value(&m.name));
-                s.field_builder::<Float64Builder>(1).map(|b| b.append_value(m.value));
-                s.field_builder::<StringBuilder>(2).map(|b| b.append_value(&m.unit));
+                if let Some(b) = s.field_builder::<StringBuilder>(0) {
+                    b.append_value(&m.name)
+                }
+                if let Some(b) = s.field_builder::<Float64Builder>(1) {
+                    b.append_value(m.value)
+                }
+                if let Some(b) = s.field_builder::<StringBuilder>(2) {
+                    b.append_value(&m.unit)
+                }
                 s.append(true);
             }
             metrics.append(true);
@@ -136,8 +162,13 @@ impl Store {
     }
 
     fn epochs_batch(&self) -> Result<RecordBatch> {
-        let (mut asset, mut id, mut source) = (StringBuilder::new(), StringBuilder::new(), StringBuilder::new());
-        let (mut date, mut images, mut ingested) = (Date32Builder::new(), UInt32Builder::new(), ts());
+        let (mut asset, mut id, mut source) = (
+            StringBuilder::new(),
+            StringBuilder::new(),
+            StringBuilder::new(),
+        );
+        let (mut date, mut images, mut ingested) =
+            (Date32Builder::new(), UInt32Builder::new(), ts());
         for kv in self.trees.epochs.iter() {
             let eid = ObjectId::from_slice(&kv?.1)?;
             let epoch: Epoch = self.objects().get_record(&eid)?;
@@ -172,7 +203,9 @@ impl Store {
         for kv in self.trees.versions.iter() {
             let vid = ObjectId::from_slice(&kv?.0)?;
             let v: TwinVersion = self.objects().get_record(&vid)?;
-            let Some(set_id) = ObjectId::from_ref(v.defects.as_ref())? else { continue };
+            let Some(set_id) = ObjectId::from_ref(v.defects.as_ref())? else {
+                continue;
+            };
             let set: DefectSet = self.objects().get_record(&set_id)?;
             let slug = self.slug_or_hex(&v.asset_id);
             let day = days(&set.epoch_date)?;
@@ -202,7 +235,11 @@ impl Store {
 
     fn measurements_batch(&self) -> Result<RecordBatch> {
         let mut asset = StringBuilder::new();
-        let (mut track, mut date, mut state) = (UInt64Builder::new(), Date32Builder::new(), UInt32Builder::new());
+        let (mut track, mut date, mut state) = (
+            UInt64Builder::new(),
+            Date32Builder::new(),
+            UInt32Builder::new(),
+        );
         let mut f: Vec<Float64Builder> = (0..9).map(|_| Float64Builder::new()).collect();
         for kv in self.trees.observations.iter() {
             let (k, v) = kv?;
@@ -211,15 +248,32 @@ impl Store {
             asset.append_value(self.slug_or_hex(&k[..ASSET_ID_LEN]));
             track.append_value(m.track_id);
             date.append_value(days(&m.epoch_date)?);
-            let p = m.position.clone().unwrap_or_default();
-            let values = [m.length_mm, m.max_width_mm, m.mean_width_mm, m.area_m2, m.depth_mm, m.volume_m3, p.x, p.y, p.z];
+            let p = m.position.unwrap_or_default();
+            let values = [
+                m.length_mm,
+                m.max_width_mm,
+                m.mean_width_mm,
+                m.area_m2,
+                m.depth_mm,
+                m.volume_m3,
+                p.x,
+                p.y,
+                p.z,
+            ];
             for (b, value) in f.iter_mut().zip(values) {
                 b.append_value(value);
             }
             state.append_value(m.condition_state);
         }
-        let mut columns: Vec<ArrayRef> = vec![Arc::new(asset.finish()), Arc::new(track.finish()), Arc::new(date.finish())];
-        let mut floats: Vec<ArrayRef> = f.iter_mut().map(|b| Arc::new(b.finish()) as ArrayRef).collect();
+        let mut columns: Vec<ArrayRef> = vec![
+            Arc::new(asset.finish()),
+            Arc::new(track.finish()),
+            Arc::new(date.finish()),
+        ];
+        let mut floats: Vec<ArrayRef> = f
+            .iter_mut()
+            .map(|b| Arc::new(b.finish()) as ArrayRef)
+            .collect();
         let position = floats.split_off(6);
         columns.extend(floats);
         columns.push(Arc::new(state.finish()));
@@ -234,7 +288,9 @@ impl Store {
             let job: Job = decode_record(&kv?.1)?;
             let spec = job.spec.clone().unwrap_or_default();
             let state = JobState::try_from(job.state).map_or("unknown".to_string(), |st| {
-                st.as_str_name().trim_start_matches("JOB_STATE_").to_ascii_lowercase()
+                st.as_str_name()
+                    .trim_start_matches("JOB_STATE_")
+                    .to_ascii_lowercase()
             });
             s[0].append_value(hex::encode(&job.id));
             s[1].append_value(self.slug_or_hex(&job.asset_id));
@@ -248,7 +304,10 @@ impl Store {
             s[7].append_value(&spec.code_version);
             seed.append_value(spec.seed);
         }
-        let mut cols: Vec<ArrayRef> = s.iter_mut().map(|b| Arc::new(b.finish()) as ArrayRef).collect();
+        let mut cols: Vec<ArrayRef> = s
+            .iter_mut()
+            .map(|b| Arc::new(b.finish()) as ArrayRef)
+            .collect();
         let tail = cols.split_off(4);
         let mut columns = cols;
         columns.push(Arc::new(submitted.finish()));
@@ -289,7 +348,10 @@ impl Store {
             "measurements" => self.measurements_batch(),
             "jobs" => self.jobs_batch(),
             "audit" => self.audit_batch(),
-            _ => Err(StoreError::invalid("table", format!("{name:?} is not an exported table"))),
+            _ => Err(StoreError::invalid(
+                "table",
+                format!("{name:?} is not an exported table"),
+            )),
         }
     }
 
@@ -320,7 +382,8 @@ fn write_parquet(path: &Path, batch: &RecordBatch) -> std::result::Result<(), St
     let props = WriterProperties::builder()
         .set_compression(Compression::ZSTD(ZstdLevel::default()))
         .build();
-    let mut writer = ArrowWriter::try_new(file, batch.schema(), Some(props)).map_err(|e| e.to_string())?;
+    let mut writer =
+        ArrowWriter::try_new(file, batch.schema(), Some(props)).map_err(|e| e.to_string())?;
     writer.write(batch).map_err(|e| e.to_string())?;
     writer.close().map_err(|e| e.to_string())?;
     std::fs::rename(&tmp, path).map_err(|e| e.to_string())

@@ -59,7 +59,9 @@ impl Store {
             report.versions_checked += 1;
             let id = ObjectId::from_slice(&k)?;
             if VersionEntry::decode(&v).is_none() {
-                report.problems.push(format!("versions index: entry of {id} is malformed"));
+                report
+                    .problems
+                    .push(format!("versions index: entry of {id} is malformed"));
             }
             match self.verify_signature(&id) {
                 Ok(Some(_)) => report.signatures_verified += 1,
@@ -76,14 +78,28 @@ impl Store {
         for kv in self.trees.refs.iter() {
             let (k, v) = kv?;
             report.refs_checked += 1;
-            let name = String::from_utf8_lossy(k.get(ASSET_ID_LEN + 1..).unwrap_or_default()).into_owned();
+            let name =
+                String::from_utf8_lossy(k.get(ASSET_ID_LEN + 1..).unwrap_or_default()).into_owned();
             let kind = k.get(ASSET_ID_LEN).and_then(|b| RefKind::from_byte(*b));
             let target = ObjectId::from_slice(&v)?;
             if !self.trees.versions.contains_key(target.as_bytes())? {
                 let kind = kind.map_or("?", RefKind::prefix);
-                report
+                report.problems.push(format!(
+                    "ref {kind}/{name} points at {target}, which is not a version"
+                ));
+            }
+        }
+        for kv in self.trees.timeline.iter() {
+            let (k, _) = kv?;
+            let named = k.get(ASSET_ID_LEN + 8..).map(ObjectId::from_slice);
+            match named {
+                Some(Ok(id)) if self.trees.versions.contains_key(id.as_bytes())? => {}
+                Some(Ok(id)) => report.problems.push(format!(
+                    "main's timeline names {id}, which is not a version"
+                )),
+                _ => report
                     .problems
-                    .push(format!("ref {kind}/{name} points at {target}, which is not a version"));
+                    .push(format!("timeline: malformed key {}", hex::encode(&k))),
             }
         }
         match self.verify_audit_chain() {

@@ -54,7 +54,8 @@ impl Store {
     /// Runs GC under `policy`.
     pub fn gc(&self, policy: GcPolicy, actor: &str) -> Result<GcReport> {
         let now_s = now();
-        let retention = i64::try_from(policy.keep_unreferenced_versions.as_secs()).unwrap_or(i64::MAX);
+        let retention =
+            i64::try_from(policy.keep_unreferenced_versions.as_secs()).unwrap_or(i64::MAX);
         let mut roots: Vec<(Node, ObjectId)> = Vec::new();
         for kv in self.trees.refs.iter() {
             roots.push((Node::Version, ObjectId::from_slice(&kv?.1)?));
@@ -68,7 +69,10 @@ impl Store {
             }
         }
         roots.extend(retained_versions.iter().map(|id| (Node::Version, *id)));
-        let non_versions = self.index_roots()?.into_iter().filter(|(n, _)| *n != Node::Version);
+        let non_versions = self
+            .index_roots()?
+            .into_iter()
+            .filter(|(n, _)| *n != Node::Version);
         roots.extend(non_versions);
         // A reference GC cannot follow would make it blind to what lies behind it.
         let mut unreadable = Vec::new();
@@ -80,7 +84,10 @@ impl Store {
         if !unreadable.is_empty() {
             return Err(StoreError::invalid(
                 "gc",
-                format!("refusing to collect while objects are unreadable (run fsck): {}", unreadable.join("; ")),
+                format!(
+                    "refusing to collect while objects are unreadable (run fsck): {}",
+                    unreadable.join("; ")
+                ),
             ));
         }
 
@@ -89,6 +96,8 @@ impl Store {
             objects_reachable: marked.len() as u64,
             ..Default::default()
         };
+        // `main` only moves forward and cannot be deleted, so every version on its
+        // timeline stays reachable and no timeline entry is ever dropped here.
         let mut dropped = BTreeSet::new();
         for kv in self.trees.versions.iter() {
             let id = ObjectId::from_slice(&kv?.0)?;
@@ -96,7 +105,9 @@ impl Store {
                 dropped.insert(id);
             }
         }
-        let cutoff = SystemTime::now().checked_sub(policy.grace).unwrap_or(SystemTime::UNIX_EPOCH);
+        let cutoff = SystemTime::now()
+            .checked_sub(policy.grace)
+            .unwrap_or(SystemTime::UNIX_EPOCH);
         let mut doomed = Vec::new();
         for id in self.objects().backend().list()? {
             report.objects_total += 1;
@@ -126,7 +137,11 @@ impl Store {
                         tx[0].remove(id.as_bytes().as_slice())?;
                     }
                     let detail = format!("{} versions, {} objects", dropped.len(), doomed.len());
-                    append_audit(&tx[1], &tx[2], AuditNote::new(actor, "gc", "store", &detail))?;
+                    append_audit(
+                        &tx[1],
+                        &tx[2],
+                        AuditNote::new(actor, "gc", "store", &detail),
+                    )?;
                     Ok(())
                 })
                 .map_err(|e: TransactionError<()>| match e {
@@ -142,10 +157,26 @@ impl Store {
         Ok(report)
     }
 
-    /// Removes a branch or a named version (tags are permanent).
-    pub fn delete_ref(&self, slug: &str, kind: crate::RefKind, name: &str, actor: &str) -> Result<()> {
+    /// Removes a branch or a named version. Tags are permanent, and `main` is the
+    /// asset's history (`as_of` reads its timeline), so neither can be removed.
+    pub fn delete_ref(
+        &self,
+        slug: &str,
+        kind: crate::RefKind,
+        name: &str,
+        actor: &str,
+    ) -> Result<()> {
         if kind == crate::RefKind::Tag {
-            return Err(StoreError::invalid("ref kind", "tags are permanent and cannot be deleted"));
+            return Err(StoreError::invalid(
+                "ref kind",
+                "tags are permanent and cannot be deleted",
+            ));
+        }
+        if kind == crate::RefKind::Branch && name == "main" {
+            return Err(StoreError::invalid(
+                "ref name",
+                "main is the asset's history and cannot be deleted",
+            ));
         }
         let asset = self.asset_key(slug)?;
         let key = crate::keys::ref_key(&asset, kind, name);
@@ -155,7 +186,11 @@ impl Store {
                 return sled::transaction::abort(());
             };
             let subject = format!("{slug}:{}/{name}", kind.prefix());
-            append_audit(&tx[1], &tx[2], AuditNote::new(actor, "ref.delete", &subject, &hex::encode(&old)))?;
+            append_audit(
+                &tx[1],
+                &tx[2],
+                AuditNote::new(actor, "ref.delete", &subject, &hex::encode(&old)),
+            )?;
             Ok(())
         });
         match result {

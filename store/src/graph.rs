@@ -43,7 +43,11 @@ impl Node {
     }
 }
 
-fn push(out: &mut Vec<(Node, ObjectId)>, node: Node, r: Option<&twinvault_schema::record::ObjectRef>) -> Result<()> {
+fn push(
+    out: &mut Vec<(Node, ObjectId)>,
+    node: Node,
+    r: Option<&twinvault_schema::record::ObjectRef>,
+) -> Result<()> {
     if let Some(id) = ObjectId::from_ref(r)? {
         out.push((node, id));
     }
@@ -89,7 +93,11 @@ impl Store {
             }
             Node::MeshTree => {
                 let t: MeshTree = self.record(id)?;
-                out.extend(tile_ids(&t)?.into_iter().map(|t| (Node::Leaf("mesh tile"), t)));
+                out.extend(
+                    tile_ids(&t)?
+                        .into_iter()
+                        .map(|t| (Node::Leaf("mesh tile"), t)),
+                );
             }
             Node::DefectSet => {
                 let s: DefectSet = self.record(id)?;
@@ -126,7 +134,9 @@ impl Store {
                 continue;
             }
             match self.references(node, &id) {
-                Ok(children) => stack.extend(children.into_iter().filter(|(_, c)| !seen.contains(c))),
+                Ok(children) => {
+                    stack.extend(children.into_iter().filter(|(_, c)| !seen.contains(c)))
+                }
                 Err(StoreError::MissingObject(_)) => missing(node, id, "absent".into()),
                 Err(e) => missing(node, id, e.to_string()),
             }

@@ -3,7 +3,9 @@
 
 use std::collections::{BTreeMap, BinaryHeap};
 
-use twinvault_schema::record::{DefectSet, DefectTrack, FieldTree, Measurement, MeshTree, TwinVersion};
+use twinvault_schema::record::{
+    DefectSet, DefectTrack, FieldTree, Measurement, MeshTree, TwinVersion,
+};
 use twinvault_schema::{ObjectId, decode_record};
 
 use crate::bricks::changed_bricks;
@@ -45,7 +47,9 @@ impl Store {
             if out.len() >= limit {
                 break;
             }
-            let Some(version) = loaded.get(&id).cloned() else { continue };
+            let Some(version) = loaded.get(&id).cloned() else {
+                continue;
+            };
             for parent in &version.parents {
                 let parent = ObjectId::from_slice(&parent.hash)?;
                 if let std::collections::btree_map::Entry::Vacant(slot) = loaded.entry(parent) {
@@ -78,11 +82,15 @@ impl Store {
     pub fn track_history(&self, slug: &str, track: u64) -> Result<(DefectTrack, Vec<Measurement>)> {
         let asset = self.asset_key(slug)?;
         let key = track_key(&asset, track);
-        let record = self.trees.tracks.get(&key)?.ok_or_else(|| StoreError::UnknownRev {
-            what: "defect track",
-            asset: slug.to_string(),
-            name: track.to_string(),
-        })?;
+        let record = self
+            .trees
+            .tracks
+            .get(&key)?
+            .ok_or_else(|| StoreError::UnknownRev {
+                what: "defect track",
+                asset: slug.to_string(),
+                name: track.to_string(),
+            })?;
         let record: DefectTrack = decode_record(&record)?;
         let measurements = self
             .trees
@@ -117,9 +125,14 @@ impl Store {
             ..Default::default()
         };
         diff.field_changed = a.field != b.field;
-        if let (Some(fa), Some(fb)) = (ObjectId::from_ref(a.field.as_ref())?, ObjectId::from_ref(b.field.as_ref())?) {
-            let (ta, tb): (FieldTree, FieldTree) =
-                (self.objects().get_record(&fa)?, self.objects().get_record(&fb)?);
+        if let (Some(fa), Some(fb)) = (
+            ObjectId::from_ref(a.field.as_ref())?,
+            ObjectId::from_ref(b.field.as_ref())?,
+        ) {
+            let (ta, tb): (FieldTree, FieldTree) = (
+                self.objects().get_record(&fa)?,
+                self.objects().get_record(&fb)?,
+            );
             diff.total_bricks = tb.bricks.len();
             diff.changed_bricks = changed_bricks(&ta, &tb);
         }
@@ -133,25 +146,26 @@ impl Store {
         if diff.mesh_changed {
             diff.changed_tiles = changed_tiles(&mesh_of(&a)?, &mesh_of(&b)?);
         }
-        let defects_of = |v: &TwinVersion| -> Result<BTreeMap<u64, twinvault_schema::record::Defect>> {
-            let set: DefectSet = match ObjectId::from_ref(v.defects.as_ref())? {
-                Some(id) => self.objects().get_record(&id)?,
-                None => DefectSet::default(),
+        let defects_of =
+            |v: &TwinVersion| -> Result<BTreeMap<u64, twinvault_schema::record::Defect>> {
+                let set: DefectSet = match ObjectId::from_ref(v.defects.as_ref())? {
+                    Some(id) => self.objects().get_record(&id)?,
+                    None => DefectSet::default(),
+                };
+                // Compare what was observed, not where or when it was photographed.
+                Ok(set
+                    .defects
+                    .into_iter()
+                    .map(|mut d| {
+                        d.mask = None;
+                        d.source_image.clear();
+                        if let Some(m) = d.measurement.as_mut() {
+                            m.epoch_date.clear();
+                        }
+                        (d.track_id, d)
+                    })
+                    .collect())
             };
-            // Compare what was observed, not where or when it was photographed.
-            Ok(set
-                .defects
-                .into_iter()
-                .map(|mut d| {
-                    d.mask = None;
-                    d.source_image.clear();
-                    if let Some(m) = d.measurement.as_mut() {
-                        m.epoch_date.clear();
-                    }
-                    (d.track_id, d)
-                })
-                .collect())
-        };
         let (da, db) = (defects_of(&a)?, defects_of(&b)?);
         for (track, defect) in &db {
             match da.get(track) {

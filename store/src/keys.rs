@@ -92,7 +92,11 @@ pub(crate) struct VersionEntry {
 
 impl VersionEntry {
     pub(crate) fn encode(&self) -> Vec<u8> {
-        concat(&[&self.asset, &time_key(self.valid_time), &time_key(self.recorded_at)])
+        concat(&[
+            &self.asset,
+            &time_key(self.valid_time),
+            &time_key(self.recorded_at),
+        ])
     }
 
     pub(crate) fn decode(bytes: &[u8]) -> Option<Self> {

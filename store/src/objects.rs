@@ -71,10 +71,11 @@ impl Objects {
             if pending.iter().any(|(p, _)| *p == id) || self.backend.contains(&id)? {
                 continue;
             }
-            let stored = zstd::bulk::compress(bytes, self.level).map_err(|e| StoreError::Backend {
-                backend: self.backend.location(None),
-                reason: format!("compressing {id}: {e}"),
-            })?;
+            let stored =
+                zstd::bulk::compress(bytes, self.level).map_err(|e| StoreError::Backend {
+                    backend: self.backend.location(None),
+                    reason: format!("compressing {id}: {e}"),
+                })?;
             pending.push((id, stored));
         }
         if pending.is_empty() {

@@ -170,7 +170,10 @@ impl Store {
 
     /// Opens the store in `dir` with its objects in `backend` (an S3 bucket, say);
     /// the index stays in `dir`.
-    pub fn open_with_backend(dir: impl AsRef<Path>, backend: Arc<dyn ObjectBackend>) -> Result<Self> {
+    pub fn open_with_backend(
+        dir: impl AsRef<Path>,
+        backend: Arc<dyn ObjectBackend>,
+    ) -> Result<Self> {
         let root = dir.as_ref().to_path_buf();
         Self::check_marker(&root)?;
         let trees = Trees::open(&root.join("index"))?;
@@ -191,8 +194,8 @@ impl Store {
         }
         let text = fs::read_to_string(root.join(MARKER))
             .map_err(|e| not_a_store(format!("{MARKER}: {e}")))?;
-        let marker: Marker = serde_json::from_str(&text)
-            .map_err(|e| not_a_store(format!("{MARKER}: {e}")))?;
+        let marker: Marker =
+            serde_json::from_str(&text).map_err(|e| not_a_store(format!("{MARKER}: {e}")))?;
         if marker.format > STORE_FORMAT {
             return Err(StoreError::FutureFormat {
                 path: root.to_path_buf(),
@@ -220,7 +223,13 @@ impl Store {
     // ----- assets -----
 
     /// Registers a new asset.
-    pub fn create_asset(&self, slug: &str, kind: AssetKind, name: &str, actor: &str) -> Result<Asset> {
+    pub fn create_asset(
+        &self,
+        slug: &str,
+        kind: AssetKind,
+        name: &str,
+        actor: &str,
+    ) -> Result<Asset> {
         check_slug(slug)?;
         let asset = Asset {
             id: asset_id_for(slug).to_vec(),
@@ -242,19 +251,28 @@ impl Store {
     fn put_asset(&self, asset: &Asset, actor: &str, create: bool) -> Result<()> {
         let bytes = encode_record(asset);
         let t = &self.trees;
-        let result = [t.assets.clone(), t.asset_ids.clone(), t.meta.clone(), t.audit.clone()]
-            .transaction(|tx| {
-                let (assets, ids, meta, audit) = (&tx[0], &tx[1], &tx[2], &tx[3]);
-                let exists = assets.get(asset.slug.as_bytes())?.is_some();
-                if exists == create {
-                    return sled::transaction::abort(());
-                }
-                assets.insert(asset.slug.as_bytes(), bytes.as_slice())?;
-                ids.insert(asset.id.as_slice(), asset.slug.as_bytes())?;
-                let action = if create { "asset.create" } else { "asset.update" };
-                append_audit(meta, audit, AuditNote::new(actor, action, &asset.slug, ""))?;
-                Ok(())
-            });
+        let result = [
+            t.assets.clone(),
+            t.asset_ids.clone(),
+            t.meta.clone(),
+            t.audit.clone(),
+        ]
+        .transaction(|tx| {
+            let (assets, ids, meta, audit) = (&tx[0], &tx[1], &tx[2], &tx[3]);
+            let exists = assets.get(asset.slug.as_bytes())?.is_some();
+            if exists == create {
+                return sled::transaction::abort(());
+            }
+            assets.insert(asset.slug.as_bytes(), bytes.as_slice())?;
+            ids.insert(asset.id.as_slice(), asset.slug.as_bytes())?;
+            let action = if create {
+                "asset.create"
+            } else {
+                "asset.update"
+            };
+            append_audit(meta, audit, AuditNote::new(actor, action, &asset.slug, ""))?;
+            Ok(())
+        });
         match result {
             Ok(()) => self.flush(),
             Err(sled::transaction::TransactionError::Abort(())) if create => {
@@ -286,9 +304,11 @@ impl Store {
     }
 
     pub(crate) fn slug_of(&self, asset: &AssetId) -> Result<String> {
-        let slug = self.trees.asset_ids.get(asset)?.ok_or_else(|| {
-            StoreError::UnknownAsset(hex::encode(asset))
-        })?;
+        let slug = self
+            .trees
+            .asset_ids
+            .get(asset)?
+            .ok_or_else(|| StoreError::UnknownAsset(hex::encode(asset)))?;
         Ok(String::from_utf8_lossy(&slug).into_owned())
     }
 
@@ -323,7 +343,12 @@ impl Store {
                 return sled::transaction::abort(existing.to_vec());
             }
             tx[0].insert(key.as_slice(), id.as_bytes().as_slice())?;
-            let note = AuditNote::new(actor, "epoch.add", &format!("{slug}@{}", epoch.date), &id.to_hex());
+            let note = AuditNote::new(
+                actor,
+                "epoch.add",
+                &format!("{slug}@{}", epoch.date),
+                &id.to_hex(),
+            );
             append_audit(&tx[1], &tx[2], note)?;
             Ok(())
         });
@@ -337,7 +362,9 @@ impl Store {
                 format!(
                     "{slug} already has an epoch on {} ({})",
                     epoch.date,
-                    ObjectId::from_slice(&existing).map(|i| i.short()).unwrap_or_default()
+                    ObjectId::from_slice(&existing)
+                        .map(|i| i.short())
+                        .unwrap_or_default()
                 ),
             )),
             Err(sled::transaction::TransactionError::Storage(e)) => Err(e.into()),
@@ -376,7 +403,8 @@ impl Store {
 
     // ----- parties -----
 
-    /// Registers a party whose public key verifies its signatures.
+    /// Registers a party whose public key verifies its signatures. A party keeps
+    /// its key: replacing it would silently unverify every signature it made.
     pub fn register_party(&self, party: &Party, actor: &str) -> Result<()> {
         if party.public_key.len() != 32 {
             return Err(StoreError::invalid(
@@ -388,23 +416,39 @@ impl Store {
         let t = &self.trees;
         [t.parties.clone(), t.meta.clone(), t.audit.clone()]
             .transaction(|tx| {
+                let existing = tx[0].get(party.name.as_bytes())?;
+                let other_key = existing.is_some_and(|e| {
+                    <Party as prost::Message>::decode(e.as_ref())
+                        .map_or(true, |p| p.public_key != party.public_key)
+                });
+                if other_key {
+                    return sled::transaction::abort(());
+                }
                 tx[0].insert(party.name.as_bytes(), bytes.as_slice())?;
                 let detail = hex::encode(&party.public_key);
-                append_audit(&tx[1], &tx[2], AuditNote::new(actor, "party.register", &party.name, &detail))?;
+                append_audit(
+                    &tx[1],
+                    &tx[2],
+                    AuditNote::new(actor, "party.register", &party.name, &detail),
+                )?;
                 Ok(())
             })
             .map_err(|e: sled::transaction::TransactionError<()>| match e {
                 sled::transaction::TransactionError::Storage(e) => StoreError::from(e),
-                sled::transaction::TransactionError::Abort(()) => StoreError::invalid("party", "aborted"),
+                sled::transaction::TransactionError::Abort(()) => StoreError::invalid(
+                    "party.name",
+                    format!("{:?} is registered with another key", party.name),
+                ),
             })?;
         self.flush()
     }
 
     pub fn party(&self, name: &str) -> Result<Option<Party>> {
         match self.trees.parties.get(name.as_bytes())? {
-            Some(bytes) => Ok(Some(prost::Message::decode(bytes.as_ref()).map_err(|e| {
-                StoreError::invalid("party", format!("{name}: {e}"))
-            })?)),
+            Some(bytes) => Ok(Some(
+                prost::Message::decode(bytes.as_ref())
+                    .map_err(|e| StoreError::invalid("party", format!("{name}: {e}")))?,
+            )),
             None => Ok(None),
         }
     }
@@ -449,7 +493,14 @@ impl Store {
 
     /// Points the tag or named version `name` at `rev`. Tags never move: setting
     /// an existing tag is refused, even to the same version.
-    pub fn set_ref(&self, slug: &str, kind: RefKind, name: &str, rev: &str, actor: &str) -> Result<ObjectId> {
+    pub fn set_ref(
+        &self,
+        slug: &str,
+        kind: RefKind,
+        name: &str,
+        rev: &str,
+        actor: &str,
+    ) -> Result<ObjectId> {
         check_ref_name(name)?;
         if kind == RefKind::Branch {
             return Err(StoreError::invalid(
@@ -462,14 +513,18 @@ impl Store {
         let key = ref_key(&asset, kind, name);
         let t = &self.trees;
         let result = [t.refs.clone(), t.meta.clone(), t.audit.clone()].transaction(|tx| {
-            if kind == RefKind::Tag {
-                if let Some(existing) = tx[0].get(&key)? {
-                    return sled::transaction::abort(existing.to_vec());
-                }
+            if kind == RefKind::Tag
+                && let Some(existing) = tx[0].get(&key)?
+            {
+                return sled::transaction::abort(existing.to_vec());
             }
             tx[0].insert(key.as_slice(), target.as_bytes().as_slice())?;
             let subject = format!("{slug}:{}/{name}", kind.prefix());
-            append_audit(&tx[1], &tx[2], AuditNote::new(actor, "ref.set", &subject, &target.to_hex()))?;
+            append_audit(
+                &tx[1],
+                &tx[2],
+                AuditNote::new(actor, "ref.set", &subject, &target.to_hex()),
+            )?;
             Ok(())
         });
         match result {
@@ -477,11 +532,13 @@ impl Store {
                 self.flush()?;
                 Ok(target)
             }
-            Err(sled::transaction::TransactionError::Abort(existing)) => Err(StoreError::TagExists {
-                asset: slug.to_string(),
-                name: name.to_string(),
-                target: ObjectId::from_slice(&existing)?,
-            }),
+            Err(sled::transaction::TransactionError::Abort(existing)) => {
+                Err(StoreError::TagExists {
+                    asset: slug.to_string(),
+                    name: name.to_string(),
+                    target: ObjectId::from_slice(&existing)?,
+                })
+            }
             Err(sled::transaction::TransactionError::Storage(e)) => Err(e.into()),
         }
     }
@@ -495,7 +552,11 @@ impl Store {
             asset: slug.to_string(),
             name: rev.to_string(),
         };
-        let explicit = [("heads/", RefKind::Branch), ("tags/", RefKind::Tag), ("names/", RefKind::Name)];
+        let explicit = [
+            ("heads/", RefKind::Branch),
+            ("tags/", RefKind::Tag),
+            ("names/", RefKind::Name),
+        ];
         for (prefix, kind) in explicit {
             if let Some(name) = rev.strip_prefix(prefix) {
                 return self.get_ref(slug, kind, name)?.ok_or_else(unknown);
@@ -520,7 +581,10 @@ impl Store {
             let belongs = VersionEntry::decode(&v).is_some_and(|e| e.asset == asset);
             if belongs && id.to_hex().starts_with(&rev) {
                 if found.is_some() {
-                    return Err(StoreError::invalid("revision", format!("{rev} is ambiguous")));
+                    return Err(StoreError::invalid(
+                        "revision",
+                        format!("{rev} is ambiguous"),
+                    ));
                 }
                 found = Some(id);
             }

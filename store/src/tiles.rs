@@ -54,7 +54,8 @@ pub fn cut_tiles(mesh: &Mesh, tile_size: f64) -> BTreeMap<[i32; 3], MeshTile> {
         for &vertex in tri {
             let next = remap.len() as u32;
             let local = *remap.entry(vertex).or_insert_with(|| {
-                tile.positions.extend_from_slice(&mesh.positions[vertex as usize]);
+                tile.positions
+                    .extend_from_slice(&mesh.positions[vertex as usize]);
                 if let Some(n) = mesh.normals.get(vertex as usize) {
                     tile.normals.extend_from_slice(n);
                 }
@@ -68,10 +69,18 @@ pub fn cut_tiles(mesh: &Mesh, tile_size: f64) -> BTreeMap<[i32; 3], MeshTile> {
 
 /// Writes `mesh` as tiles plus a tree; returns the tree's id and the tree.
 pub fn write_mesh(objects: &Objects, mesh: &Mesh, tile_size: f64) -> Result<(ObjectId, MeshTree)> {
-    if !(tile_size > 0.0) {
-        return Err(StoreError::invalid("tile_size", format!("{tile_size} is not positive")));
+    if tile_size.is_nan() || tile_size <= 0.0 {
+        return Err(StoreError::invalid(
+            "tile_size",
+            format!("{tile_size} is not positive"),
+        ));
     }
-    if let Some(bad) = mesh.triangles.iter().flatten().find(|&&i| i as usize >= mesh.positions.len()) {
+    if let Some(bad) = mesh
+        .triangles
+        .iter()
+        .flatten()
+        .find(|&&i| i as usize >= mesh.positions.len())
+    {
         return Err(StoreError::invalid(
             "mesh.triangles",
             format!("index {bad} with {} vertices", mesh.positions.len()),
@@ -86,7 +95,9 @@ pub fn write_mesh(objects: &Objects, mesh: &Mesh, tile_size: f64) -> Result<(Obj
         .map(|((key, tile), id)| MeshTileRef {
             key: key.to_vec(),
             tile: Some(id.to_ref()),
-            bounds: Some(bounds_of(tile.positions.chunks_exact(3).map(|c| [c[0], c[1], c[2]]))),
+            bounds: Some(bounds_of(
+                tile.positions.chunks_exact(3).map(|c| [c[0], c[1], c[2]]),
+            )),
             triangles: (tile.indices.len() / 3) as u32,
         })
         .collect();
@@ -118,9 +129,9 @@ pub fn read_mesh(objects: &Objects, tree_id: &ObjectId) -> Result<Mesh> {
         let tile: MeshTile = objects.get_record(&id)?;
         let base = mesh.positions.len() as u32;
         let count = tile.positions.len() / 3;
-        if tile.positions.len() % 3 != 0
+        if !tile.positions.len().is_multiple_of(3)
             || (!tile.normals.is_empty() && tile.normals.len() != tile.positions.len())
-            || tile.indices.len() % 3 != 0
+            || !tile.indices.len().is_multiple_of(3)
             || tile.indices.iter().any(|&i| i as usize >= count)
         {
             return Err(StoreError::Corrupt {
@@ -133,8 +144,11 @@ pub fn read_mesh(objects: &Objects, tree_id: &ObjectId) -> Result<Mesh> {
             .extend(tile.positions.chunks_exact(3).map(|c| [c[0], c[1], c[2]]));
         mesh.normals
             .extend(tile.normals.chunks_exact(3).map(|c| [c[0], c[1], c[2]]));
-        mesh.triangles
-            .extend(tile.indices.chunks_exact(3).map(|c| [c[0] + base, c[1] + base, c[2] + base]));
+        mesh.triangles.extend(
+            tile.indices
+                .chunks_exact(3)
+                .map(|c| [c[0] + base, c[1] + base, c[2] + base]),
+        );
     }
     Ok(mesh)
 }
@@ -209,6 +223,9 @@ mod tests {
         let mut mesh = plate(1);
         mesh.triangles.push([0, 1, 99]);
         let err = write_mesh(&objects, &mesh, 1.0).unwrap_err().to_string();
-        assert!(err.contains("mesh.triangles") && err.contains("99"), "{err}");
+        assert!(
+            err.contains("mesh.triangles") && err.contains("99"),
+            "{err}"
+        );
     }
 }

@@ -10,7 +10,8 @@ fn local_folder_backend() {
     let counter = std::sync::atomic::AtomicUsize::new(0);
     conformance::run(&|| {
         let n = counter.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        Arc::new(LocalBackend::open(root.path().join(n.to_string())).unwrap()) as Arc<dyn ObjectBackend>
+        Arc::new(LocalBackend::open(root.path().join(n.to_string())).unwrap())
+            as Arc<dyn ObjectBackend>
     });
 }
 
@@ -20,7 +21,8 @@ fn object_store_in_memory_backend() {
     use twinvault_store::backend::ObjectStoreBackend;
     conformance::run(&|| {
         let store = Arc::new(object_store::memory::InMemory::new());
-        Arc::new(ObjectStoreBackend::new(store, "objects", "memory").unwrap()) as Arc<dyn ObjectBackend>
+        Arc::new(ObjectStoreBackend::new(store, "objects", "memory").unwrap())
+            as Arc<dyn ObjectBackend>
     });
 }
 
@@ -35,7 +37,8 @@ fn object_store_local_file_backend() {
         let dir = root.path().join(n.to_string());
         std::fs::create_dir_all(&dir).unwrap();
         let store = Arc::new(object_store::local::LocalFileSystem::new_with_prefix(&dir).unwrap());
-        Arc::new(ObjectStoreBackend::new(store, "objects", format!("file://{}", dir.display())).unwrap())
-            as Arc<dyn ObjectBackend>
+        Arc::new(
+            ObjectStoreBackend::new(store, "objects", format!("file://{}", dir.display())).unwrap(),
+        ) as Arc<dyn ObjectBackend>
     });
 }

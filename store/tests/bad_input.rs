@@ -50,7 +50,9 @@ fn commit(store: &Store, parent: Option<ObjectId>, n: usize) -> ObjectId {
 fn small_store() -> (tempfile::TempDir, Store, [ObjectId; 2]) {
     let dir = tempfile::tempdir().unwrap();
     let store = Store::init(dir.path().join("store")).unwrap();
-    store.create_asset(SLUG, AssetKind::Culvert, "Culvert 7", "authority").unwrap();
+    store
+        .create_asset(SLUG, AssetKind::Culvert, "Culvert 7", "authority")
+        .unwrap();
     let v1 = commit(&store, None, 1);
     let v2 = commit(&store, Some(v1), 2);
     (dir, store, [v1, v2])
@@ -62,21 +64,35 @@ fn fsck_clean(store: &Store) {
 }
 
 fn assert_empty_dir(path: &Path) {
-    assert_eq!(fs::read_dir(path).unwrap().count(), 0, "{} was written to", path.display());
+    assert_eq!(
+        fs::read_dir(path).unwrap().count(),
+        0,
+        "{} was written to",
+        path.display()
+    );
 }
 
 #[test]
 fn open_refuses_what_is_not_a_store() {
     let dir = tempfile::tempdir().unwrap();
     let err = Store::open(dir.path()).unwrap_err();
-    assert!(matches!(err, StoreError::NotAStore { ref path, .. } if path == dir.path()), "{err}");
-    assert!(err.to_string().contains(&dir.path().display().to_string()), "{err}");
+    assert!(
+        matches!(err, StoreError::NotAStore { ref path, .. } if path == dir.path()),
+        "{err}"
+    );
+    assert!(
+        err.to_string().contains(&dir.path().display().to_string()),
+        "{err}"
+    );
     assert_empty_dir(dir.path());
 
     let missing = dir.path().join("nowhere");
     let err = Store::open(&missing).unwrap_err();
     assert!(matches!(err, StoreError::NotAStore { .. }), "{err}");
-    assert!(err.to_string().contains(&missing.display().to_string()), "{err}");
+    assert!(
+        err.to_string().contains(&missing.display().to_string()),
+        "{err}"
+    );
     assert!(!missing.exists());
 }
 
@@ -85,8 +101,14 @@ fn init_refuses_an_existing_store() {
     let (_dir, store, [_, v2]) = small_store();
     let marker = fs::read(store.root().join("twinvault.store")).unwrap();
     let err = Store::init(store.root()).unwrap_err();
-    assert!(matches!(err, StoreError::AlreadyExists { ref path } if path == store.root()), "{err}");
-    assert_eq!(fs::read(store.root().join("twinvault.store")).unwrap(), marker);
+    assert!(
+        matches!(err, StoreError::AlreadyExists { ref path } if path == store.root()),
+        "{err}"
+    );
+    assert_eq!(
+        fs::read(store.root().join("twinvault.store")).unwrap(),
+        marker
+    );
     assert_eq!(store.resolve(SLUG, "main").unwrap(), v2);
     fsck_clean(&store);
 }
@@ -96,16 +118,26 @@ fn truncated_object_is_corrupt() {
     let (_dir, store, [_, v2]) = small_store();
     let path = object_path(&store, &v2);
     let len = fs::metadata(&path).unwrap().len();
-    fs::OpenOptions::new().write(true).open(&path).unwrap().set_len(len / 2).unwrap();
+    fs::OpenOptions::new()
+        .write(true)
+        .open(&path)
+        .unwrap()
+        .set_len(len / 2)
+        .unwrap();
     match store.version(&v2).unwrap_err() {
-        StoreError::Corrupt { id, ref location, .. } => {
+        StoreError::Corrupt {
+            id, ref location, ..
+        } => {
             assert_eq!(id, v2);
             assert!(location.contains(&v2.to_hex()[2..]), "{location}");
         }
         e => panic!("expected Corrupt, got {e}"),
     }
     let problems = store.fsck().unwrap().problems;
-    assert!(problems.iter().any(|p| p.contains(&v2.to_hex())), "{problems:?}");
+    assert!(
+        problems.iter().any(|p| p.contains(&v2.to_hex())),
+        "{problems:?}"
+    );
     assert!(store.log(SLUG, "main", 10).is_err());
 }
 
@@ -121,9 +153,15 @@ fn one_flipped_bit_in_any_object_is_found() {
         let mut flipped = original.clone();
         flipped[original.len() / 2] ^= 1;
         fs::write(&path, &flipped).unwrap();
-        assert!(store.objects().get(&id).is_err(), "{id}: flipped bit read back");
+        assert!(
+            store.objects().get(&id).is_err(),
+            "{id}: flipped bit read back"
+        );
         let problems = store.fsck().unwrap().problems;
-        assert!(problems.iter().any(|p| p.contains(&id.to_hex())), "{id}: {problems:?}");
+        assert!(
+            problems.iter().any(|p| p.contains(&id.to_hex())),
+            "{id}: {problems:?}"
+        );
         fs::write(&path, &original).unwrap();
         assert!(store.objects().get(&id).is_ok(), "{id}");
     }
@@ -140,9 +178,16 @@ fn record_of_a_future_schema_is_refused() {
     }
     .encode_to_vec();
     let id = store.objects().put(&bytes).unwrap();
-    assert_eq!(store.objects().get(&id).unwrap(), bytes, "the bytes themselves are intact");
+    assert_eq!(
+        store.objects().get(&id).unwrap(),
+        bytes,
+        "the bytes themselves are intact"
+    );
     let err = store.objects().get_record::<TwinVersion>(&id).unwrap_err();
-    assert!(matches!(err, StoreError::Record { id: ref e, .. } if *e == id), "{err}");
+    assert!(
+        matches!(err, StoreError::Record { id: ref e, .. } if *e == id),
+        "{err}"
+    );
     assert!(err.to_string().contains("newer"), "{err}");
     assert!(err.to_string().contains(&id.to_hex()), "{err}");
 }
@@ -153,19 +198,35 @@ fn refs_to_nothing_are_refused() {
     let refs = store.refs(SLUG).unwrap();
     let audit = store.verify_audit_chain().unwrap();
     for kind in [RefKind::Tag, RefKind::Name] {
-        let err = store.set_ref(SLUG, kind, "t", "deadbeefdeadbeef", "authority").unwrap_err();
+        let err = store
+            .set_ref(SLUG, kind, "t", "deadbeefdeadbeef", "authority")
+            .unwrap_err();
         assert!(matches!(err, StoreError::UnknownRev { .. }), "{err}");
     }
     let err = store.resolve(SLUG, "no-such-name").unwrap_err();
-    assert!(matches!(err, StoreError::UnknownRev { ref name, .. } if name == "no-such-name"), "{err}");
-    assert!(matches!(store.resolve("no-such-asset", "main"), Err(StoreError::UnknownAsset(_))));
-    let err = store.set_ref(SLUG, RefKind::Branch, "side", "main", "authority").unwrap_err();
+    assert!(
+        matches!(err, StoreError::UnknownRev { ref name, .. } if name == "no-such-name"),
+        "{err}"
+    );
+    assert!(matches!(
+        store.resolve("no-such-asset", "main"),
+        Err(StoreError::UnknownAsset(_))
+    ));
+    let err = store
+        .set_ref(SLUG, RefKind::Branch, "side", "main", "authority")
+        .unwrap_err();
     assert!(matches!(err, StoreError::InvalidInput { .. }), "{err}");
-    let err = store.set_ref(SLUG, RefKind::Tag, "a/b", "main", "authority").unwrap_err();
+    let err = store
+        .set_ref(SLUG, RefKind::Tag, "a/b", "main", "authority")
+        .unwrap_err();
     assert!(matches!(err, StoreError::InvalidInput { .. }), "{err}");
-    let err = store.delete_ref(SLUG, RefKind::Tag, "t", "authority").unwrap_err();
+    let err = store
+        .delete_ref(SLUG, RefKind::Tag, "t", "authority")
+        .unwrap_err();
     assert!(matches!(err, StoreError::InvalidInput { .. }), "{err}");
-    let err = store.delete_ref(SLUG, RefKind::Name, "t", "authority").unwrap_err();
+    let err = store
+        .delete_ref(SLUG, RefKind::Name, "t", "authority")
+        .unwrap_err();
     assert!(matches!(err, StoreError::UnknownRev { .. }), "{err}");
     assert_eq!(store.refs(SLUG).unwrap(), refs);
     assert_eq!(store.verify_audit_chain().unwrap(), audit);
@@ -175,19 +236,30 @@ fn refs_to_nothing_are_refused() {
 #[test]
 fn tags_never_move() {
     let (_dir, store, [v1, v2]) = small_store();
-    store.set_ref(SLUG, RefKind::Tag, "handover", &v1.to_hex(), "authority").unwrap();
+    store
+        .set_ref(SLUG, RefKind::Tag, "handover", &v1.to_hex(), "authority")
+        .unwrap();
     let audit = store.verify_audit_chain().unwrap();
     for rev in [v2.to_hex(), v1.to_hex()] {
-        match store.set_ref(SLUG, RefKind::Tag, "handover", &rev, "authority").unwrap_err() {
-            StoreError::TagExists { name, target, .. } => assert_eq!((name.as_str(), target), ("handover", v1)),
+        match store
+            .set_ref(SLUG, RefKind::Tag, "handover", &rev, "authority")
+            .unwrap_err()
+        {
+            StoreError::TagExists { name, target, .. } => {
+                assert_eq!((name.as_str(), target), ("handover", v1))
+            }
             e => panic!("expected TagExists, got {e}"),
         }
     }
     assert_eq!(store.resolve(SLUG, "tags/handover").unwrap(), v1);
     assert_eq!(store.verify_audit_chain().unwrap(), audit);
     // A named version, unlike a tag, moves.
-    store.set_ref(SLUG, RefKind::Name, "accepted", &v1.to_hex(), "authority").unwrap();
-    store.set_ref(SLUG, RefKind::Name, "accepted", &v2.to_hex(), "authority").unwrap();
+    store
+        .set_ref(SLUG, RefKind::Name, "accepted", &v1.to_hex(), "authority")
+        .unwrap();
+    store
+        .set_ref(SLUG, RefKind::Name, "accepted", &v2.to_hex(), "authority")
+        .unwrap();
     assert_eq!(store.resolve(SLUG, "names/accepted").unwrap(), v2);
 }
 
@@ -196,7 +268,9 @@ fn audit_chain_grows_one_entry_per_change() {
     let dir = tempfile::tempdir().unwrap();
     let store = Store::init(dir.path()).unwrap();
     assert_eq!(store.verify_audit_chain().unwrap(), 0);
-    store.create_asset(SLUG, AssetKind::Culvert, "Culvert 7", "authority").unwrap();
+    store
+        .create_asset(SLUG, AssetKind::Culvert, "Culvert 7", "authority")
+        .unwrap();
     assert_eq!(store.verify_audit_chain().unwrap(), 1);
     assert!(matches!(
         store.create_asset(SLUG, AssetKind::Culvert, "again", "authority"),
@@ -207,17 +281,41 @@ fn audit_chain_grows_one_entry_per_change() {
     assert_eq!(store.verify_audit_chain().unwrap(), 2);
     let v2 = commit(&store, Some(v1), 2);
     assert_eq!(store.verify_audit_chain().unwrap(), 3);
-    assert_eq!(commit(&store, Some(v1), 2), v2, "an identical commit is not recorded again");
+    assert_eq!(
+        commit(&store, Some(v1), 2),
+        v2,
+        "an identical commit is not recorded again"
+    );
     assert_eq!(store.verify_audit_chain().unwrap(), 3);
-    store.set_ref(SLUG, RefKind::Tag, "t1", "main", "authority").unwrap();
+    store
+        .set_ref(SLUG, RefKind::Tag, "t1", "main", "authority")
+        .unwrap();
     assert_eq!(store.verify_audit_chain().unwrap(), 4);
     let entries = store.audit_entries(0, 100).unwrap();
     let actions: Vec<&str> = entries.iter().map(|(e, _)| e.action.as_str()).collect();
-    assert_eq!(actions, ["asset.create", "version.commit", "version.commit", "ref.set"]);
-    assert!(entries.windows(2).all(|w| w[1].0.prev_hash == w[0].1.as_bytes().to_vec()));
+    assert_eq!(
+        actions,
+        [
+            "asset.create",
+            "version.commit",
+            "version.commit",
+            "ref.set"
+        ]
+    );
+    assert!(
+        entries
+            .windows(2)
+            .all(|w| w[1].0.prev_hash == w[0].1.as_bytes().to_vec())
+    );
     drop(store);
     // The chain survives reopening.
-    assert_eq!(Store::open(dir.path()).unwrap().verify_audit_chain().unwrap(), 4);
+    assert_eq!(
+        Store::open(dir.path())
+            .unwrap()
+            .verify_audit_chain()
+            .unwrap(),
+        4
+    );
 }
 
 #[test]
@@ -230,11 +328,27 @@ fn signatures_verify_and_foreign_keys_are_refused() {
         role: "auditor".into(),
         public_key,
     };
-    let err = store.register_party(&party(vec![1; 31]), "authority").unwrap_err();
+    let err = store
+        .register_party(&party(vec![1; 31]), "authority")
+        .unwrap_err();
     assert!(matches!(err, StoreError::InvalidInput { .. }), "{err}");
     let err = store.sign_version(&v2, "auditor", &key).unwrap_err();
-    assert!(matches!(err, StoreError::BadSignature { .. }), "unregistered: {err}");
-    store.register_party(&party(key.verifying_key().to_bytes().to_vec()), "authority").unwrap();
+    assert!(
+        matches!(err, StoreError::BadSignature { .. }),
+        "unregistered: {err}"
+    );
+    store
+        .register_party(&party(key.verifying_key().to_bytes().to_vec()), "authority")
+        .unwrap();
+
+    // A registered party keeps its key: a second key would unverify its signatures.
+    let err = store
+        .register_party(&party(other.verifying_key().to_bytes().to_vec()), "authority")
+        .unwrap_err();
+    assert!(err.to_string().contains("another key"), "{err}");
+    store
+        .register_party(&party(key.verifying_key().to_bytes().to_vec()), "authority")
+        .unwrap();
 
     assert!(store.verify_signature(&v2).unwrap().is_none());
     let sig = store.sign_version(&v2, "auditor", &key).unwrap();
@@ -244,13 +358,18 @@ fn signatures_verify_and_foreign_keys_are_refused() {
 
     let audit = store.verify_audit_chain().unwrap();
     match store.sign_version(&v1, "auditor", &other).unwrap_err() {
-        StoreError::BadSignature { version, party, .. } => assert_eq!((version, party.as_str()), (v1, "auditor")),
+        StoreError::BadSignature { version, party, .. } => {
+            assert_eq!((version, party.as_str()), (v1, "auditor"))
+        }
         e => panic!("expected BadSignature, got {e}"),
     }
     assert!(store.verify_signature(&v1).unwrap().is_none());
     assert_eq!(store.verify_audit_chain().unwrap(), audit);
     let ghost = ObjectId::of(b"no such version");
-    assert!(matches!(store.sign_version(&ghost, "auditor", &key), Err(StoreError::MissingObject(_))));
+    assert!(matches!(
+        store.sign_version(&ghost, "auditor", &key),
+        Err(StoreError::MissingObject(_))
+    ));
 
     let report = store.fsck().unwrap();
     assert!(report.is_clean(), "{:?}", report.problems);

@@ -25,14 +25,18 @@ enum Op {
     Tag,
     /// Set (or move, when already set) the named version `NAMES[slot]` to the
     /// committed version picked by `pick`.
-    Name { slot: usize, pick: usize },
+    Name {
+        slot: usize,
+        pick: usize,
+    },
     DeleteScratch,
     Orphan(Vec<u8>),
 }
 
 fn op() -> impl Strategy<Value = Op> {
     let voxels = || prop::collection::vec((0..DIMS.iter().product::<usize>(), -2i8..3), 0..4);
-    let voxels = move || voxels().prop_map(|v| v.into_iter().map(|(i, x)| (i, f32::from(x))).collect());
+    let voxels =
+        move || voxels().prop_map(|v| v.into_iter().map(|(i, x)| (i, f32::from(x))).collect());
     prop_oneof![
         4 => voxels().prop_map(Op::Main),
         3 => voxels().prop_map(Op::Scratch),
@@ -59,15 +63,25 @@ struct Model {
 
 impl Model {
     fn grid_of(&self, head: Option<ObjectId>) -> Grid {
-        head.map_or_else(|| Grid::zeros(DIMS, 1, [0.0; 3], 0.25), |v| self.versions[&v].2.clone())
+        head.map_or_else(
+            || Grid::zeros(DIMS, 1, [0.0; 3], 0.25),
+            |v| self.versions[&v].2.clone(),
+        )
     }
 
-    fn commit(&mut self, store: &Store, branch: &str, parent: Option<ObjectId>, voxels: &[(usize, f32)]) -> ObjectId {
+    fn commit(
+        &mut self,
+        store: &Store,
+        branch: &str,
+        parent: Option<ObjectId>,
+        voxels: &[(usize, f32)],
+    ) -> ObjectId {
         let mut grid = self.grid_of(parent);
         for &(i, x) in voxels {
             grid.data[i] = x;
         }
-        let (field, _) = bricks::write_grid(store.objects(), &grid, 8, FieldConfig::default()).unwrap();
+        let (field, _) =
+            bricks::write_grid(store.objects(), &grid, 8, FieldConfig::default()).unwrap();
         self.clock += 1;
         let version = TwinVersion {
             parents: parent.iter().map(ObjectId::to_ref).collect(),
@@ -101,7 +115,12 @@ impl Model {
             Op::Tag => {
                 let Some(head) = self.main else { return };
                 let name = format!("t{}", self.tags.len());
-                assert_eq!(store.set_ref(SLUG, RefKind::Tag, &name, "main", "model").unwrap(), head);
+                assert_eq!(
+                    store
+                        .set_ref(SLUG, RefKind::Tag, &name, "main", "model")
+                        .unwrap(),
+                    head
+                );
                 self.tags.insert(name, head);
             }
             Op::Name { slot, pick } => {
@@ -110,13 +129,19 @@ impl Model {
                 }
                 let target = self.order[pick % self.order.len()];
                 let name = NAMES[*slot];
-                store.set_ref(SLUG, RefKind::Name, name, &target.to_hex(), "model").unwrap();
+                store
+                    .set_ref(SLUG, RefKind::Name, name, &target.to_hex(), "model")
+                    .unwrap();
                 self.names.insert(name.to_string(), target);
             }
             Op::DeleteScratch => match self.scratch.take() {
-                Some(_) => store.delete_ref(SLUG, RefKind::Branch, "scratch", "model").unwrap(),
+                Some(_) => store
+                    .delete_ref(SLUG, RefKind::Branch, "scratch", "model")
+                    .unwrap(),
                 None => {
-                    let err = store.delete_ref(SLUG, RefKind::Branch, "scratch", "model").unwrap_err();
+                    let err = store
+                        .delete_ref(SLUG, RefKind::Branch, "scratch", "model")
+                        .unwrap_err();
                     assert!(matches!(err, StoreError::UnknownRev { .. }), "{err}");
                 }
             },
@@ -144,7 +169,11 @@ impl Model {
 
     /// The versions the refs reach, with every ancestor.
     fn reachable(&self) -> BTreeSet<ObjectId> {
-        let mut stack: Vec<ObjectId> = self.refs().iter().map(|r| r.target.parse().unwrap()).collect();
+        let mut stack: Vec<ObjectId> = self
+            .refs()
+            .iter()
+            .map(|r| r.target.parse().unwrap())
+            .collect();
         let mut seen = BTreeSet::new();
         while let Some(id) = stack.pop() {
             if seen.insert(id) {
@@ -168,7 +197,13 @@ impl Model {
 }
 
 fn listed(store: &Store) -> BTreeSet<ObjectId> {
-    store.objects().backend().list().unwrap().into_iter().collect()
+    store
+        .objects()
+        .backend()
+        .list()
+        .unwrap()
+        .into_iter()
+        .collect()
 }
 
 fn hexes<'a>(ids: impl IntoIterator<Item = &'a ObjectId>) -> Vec<String> {
@@ -178,7 +213,9 @@ fn hexes<'a>(ids: impl IntoIterator<Item = &'a ObjectId>) -> Vec<String> {
 fn check_gc(ops: &[Op]) {
     let dir = tempfile::tempdir().unwrap();
     let store = Store::init(dir.path()).unwrap();
-    store.create_asset(SLUG, AssetKind::Tunnel, "Tunnel 3", "model").unwrap();
+    store
+        .create_asset(SLUG, AssetKind::Tunnel, "Tunnel 3", "model")
+        .unwrap();
     let mut model = Model::default();
     for op in ops {
         model.apply(&store, op);
@@ -191,14 +228,27 @@ fn check_gc(ops: &[Op]) {
         dry_run,
     };
     let before = listed(&store);
-    let versions_before: BTreeSet<ObjectId> = store.version_ids(SLUG).unwrap().into_iter().collect();
+    let versions_before: BTreeSet<ObjectId> =
+        store.version_ids(SLUG).unwrap().into_iter().collect();
     let dry = store.gc(policy(true), "test").unwrap();
     assert_eq!(listed(&store), before, "a dry run deletes nothing");
-    assert_eq!(store.version_ids(SLUG).unwrap().into_iter().collect::<BTreeSet<_>>(), versions_before);
+    assert_eq!(
+        store
+            .version_ids(SLUG)
+            .unwrap()
+            .into_iter()
+            .collect::<BTreeSet<_>>(),
+        versions_before
+    );
 
     let keep = model.reachable_objects(&store);
     let reachable = model.reachable();
-    let unreachable: BTreeSet<ObjectId> = model.versions.keys().filter(|v| !reachable.contains(v)).copied().collect();
+    let unreachable: BTreeSet<ObjectId> = model
+        .versions
+        .keys()
+        .filter(|v| !reachable.contains(v))
+        .copied()
+        .collect();
     assert_eq!(dry.versions_dropped, hexes(&unreachable));
     assert_eq!(dry.freed, hexes(before.difference(&keep)));
 
@@ -206,7 +256,12 @@ fn check_gc(ops: &[Op]) {
     assert_eq!(report.freed, dry.freed);
     assert_eq!(report.versions_dropped, dry.versions_dropped);
     assert_eq!(listed(&store), keep, "exactly the reachable objects remain");
-    assert!(model.orphans.iter().all(|o| !store.objects().contains(o).unwrap()));
+    assert!(
+        model
+            .orphans
+            .iter()
+            .all(|o| !store.objects().contains(o).unwrap())
+    );
     let left: BTreeSet<ObjectId> = store.version_ids(SLUG).unwrap().into_iter().collect();
     assert_eq!(left, reachable);
     for id in &reachable {
@@ -224,6 +279,8 @@ fn check_gc(ops: &[Op]) {
     assert!(fsck.is_clean(), "{:?}", fsck.problems);
     assert_eq!(fsck.objects_checked as usize, keep.len());
     assert_eq!(store.refs(SLUG).unwrap(), model.refs(), "GC moves no ref");
+    let latest = store.as_of(SLUG, i64::MAX / 2).unwrap().map(|(id, _)| id);
+    assert_eq!(latest, model.main, "main's timeline survives GC");
 }
 
 proptest! {
@@ -238,10 +295,19 @@ proptest! {
 #[test]
 fn gc_collects_a_deleted_branch_but_not_its_named_version() {
     use Op::*;
-    let ops = [Main(vec![(0, 1.0)]), Scratch(vec![(9, 2.0)]), Scratch(vec![(4095, 3.0)])];
+    let ops = [
+        Main(vec![(0, 1.0)]),
+        Scratch(vec![(9, 2.0)]),
+        Scratch(vec![(4095, 3.0)]),
+    ];
     let mut ops = ops.to_vec();
     // Name the first scratch version, then drop the branch and add another orphan.
-    ops.extend([Name { slot: 0, pick: 1 }, DeleteScratch, Orphan(vec![1, 2, 3]), Main(vec![])]);
+    ops.extend([
+        Name { slot: 0, pick: 1 },
+        DeleteScratch,
+        Orphan(vec![1, 2, 3]),
+        Main(vec![]),
+    ]);
     check_gc(&ops);
 }
 
@@ -249,14 +315,46 @@ fn gc_collects_a_deleted_branch_but_not_its_named_version() {
 fn default_policy_keeps_a_fresh_orphan() {
     let dir = tempfile::tempdir().unwrap();
     let store = Store::init(dir.path()).unwrap();
-    store.create_asset(SLUG, AssetKind::Tunnel, "Tunnel 3", "model").unwrap();
+    store
+        .create_asset(SLUG, AssetKind::Tunnel, "Tunnel 3", "model")
+        .unwrap();
     let mut model = Model::default();
     model.apply(&store, &Op::Main(vec![(5, 1.0)]));
-    let orphan = store.objects().put(b"written by a commit still in flight").unwrap();
+    let orphan = store
+        .objects()
+        .put(b"written by a commit still in flight")
+        .unwrap();
     let before = listed(&store);
     let report = store.gc(GcPolicy::default(), "test").unwrap();
     assert!(report.freed.is_empty(), "{:?}", report.freed);
     assert!(store.objects().contains(&orphan).unwrap());
     assert_eq!(listed(&store), before);
+    assert!(store.fsck().unwrap().is_clean());
+}
+
+#[test]
+fn main_cannot_be_deleted_so_as_of_never_dangles() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = Store::init(dir.path()).unwrap();
+    store
+        .create_asset(SLUG, AssetKind::Tunnel, "Tunnel 3", "model")
+        .unwrap();
+    let mut model = Model::default();
+    model.apply(&store, &Op::Main(vec![(5, 1.0)]));
+    model.apply(&store, &Op::Main(vec![(6, 1.0)]));
+    let v2 = model.order[1];
+    let err = store
+        .delete_ref(SLUG, RefKind::Branch, "main", "model")
+        .unwrap_err();
+    assert!(err.to_string().contains("main"), "{err}");
+    let policy = GcPolicy {
+        grace: Duration::ZERO,
+        keep_unreferenced_versions: Duration::ZERO,
+        dry_run: false,
+    };
+    let report = store.gc(policy, "test").unwrap();
+    assert!(report.versions_dropped.is_empty());
+    let late = store.as_of(SLUG, i64::MAX / 2).unwrap().map(|(id, _)| id);
+    assert_eq!(late, Some(v2));
     assert!(store.fsck().unwrap().is_clean());
 }

@@ -25,8 +25,12 @@ pub fn assert_golden(name: &str, actual: &serde_json::Value) {
         std::fs::write(&path, &text).expect("write golden file");
         return;
     }
-    let expected = std::fs::read_to_string(&path)
-        .unwrap_or_else(|e| panic!("{}: {e}; run with TWINVAULT_BLESS=1 to create it", path.display()));
+    let expected = std::fs::read_to_string(&path).unwrap_or_else(|e| {
+        panic!(
+            "{}: {e}; run with TWINVAULT_BLESS=1 to create it",
+            path.display()
+        )
+    });
     assert!(
         expected == text,
         "{} differs from this run:\n--- expected\n{expected}\n--- actual\n{text}",

@@ -9,10 +9,12 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::Context;
-use rand::{Rng, SeedableRng};
 use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
 use serde_json::json;
-use twinvault_schema::record::{AssetKind, Defect, DefectClass, DefectSet, FieldConfig, Measurement, TwinVersion};
+use twinvault_schema::record::{
+    AssetKind, Defect, DefectClass, DefectSet, FieldConfig, Measurement, TwinVersion,
+};
 use twinvault_schema::time::{date_to_unix, parse_date};
 use twinvault_store::backend::LocalBackend;
 use twinvault_store::bricks::write_grid;
@@ -35,17 +37,31 @@ struct Sizes {
 
 pub(super) fn run(quick: bool, dir: Option<&Path>, out: Output) -> anyhow::Result<()> {
     let sizes = if quick {
-        Sizes { live_tracks: 1000, crash_rounds: 20, write_objects: 64, commit_samples: 50, query_samples: 500 }
-    } else {
-        Sizes { live_tracks: 10_000, crash_rounds: 200, write_objects: 256, commit_samples: 200, query_samples: 2000 }
-    };
-    let scratch = tempfile::Builder::new().prefix("twinvault-bench-").tempdir_in(match dir {
-        Some(d) => {
-            std::fs::create_dir_all(d)?;
-            d.to_path_buf()
+        Sizes {
+            live_tracks: 1000,
+            crash_rounds: 20,
+            write_objects: 64,
+            commit_samples: 50,
+            query_samples: 500,
         }
-        None => std::env::temp_dir(),
-    })?;
+    } else {
+        Sizes {
+            live_tracks: 10_000,
+            crash_rounds: 200,
+            write_objects: 256,
+            commit_samples: 200,
+            query_samples: 2000,
+        }
+    };
+    let scratch = tempfile::Builder::new()
+        .prefix("twinvault-bench-")
+        .tempdir_in(match dir {
+            Some(d) => {
+                std::fs::create_dir_all(d)?;
+                d.to_path_buf()
+            }
+            None => std::env::temp_dir(),
+        })?;
     let root = scratch.path();
 
     let write = write_ratio(&root.join("write"), sizes.write_objects)?;
@@ -54,7 +70,9 @@ pub(super) fn run(quick: bool, dir: Option<&Path>, out: Output) -> anyhow::Resul
     let local = local_update(&root.join("local"))?;
     let exe = std::env::current_exe()?;
     let bar = progress_bar(sizes.crash_rounds as u64, "crash rounds (SIGKILL)");
-    let crash = crate::crash::run_rounds(&exe, &root.join("crash"), sizes.crash_rounds, 7, |n| bar.set_position(n as u64))?;
+    let crash = crate::crash::run_rounds(&exe, &root.join("crash"), sizes.crash_rounds, 7, |n| {
+        bar.set_position(n as u64)
+    })?;
     bar.finish_and_clear();
 
     let track_growth = thirty.track_p99_ms / one_year.track_p99_ms;
@@ -142,7 +160,9 @@ fn write_ratio(dir: &Path, count: usize) -> anyhow::Result<WriteResult> {
     let (mut ratios, mut raw_rates, mut obj_rates) = (vec![], vec![], vec![]);
     let mut compression = 0.0;
     for round in 0..5u64 {
-        let payloads: Vec<Vec<u8>> = (0..count as u64).map(|i| brick_payload(round * 1_000_003 + i)).collect();
+        let payloads: Vec<Vec<u8>> = (0..count as u64)
+            .map(|i| brick_payload(round * 1_000_003 + i))
+            .collect();
         let bytes: usize = payloads.iter().map(Vec::len).sum();
         let raw_dir = dir.join(format!("raw-{round}"));
         std::fs::create_dir_all(&raw_dir)?;
@@ -209,14 +229,24 @@ fn birth_epoch(t: u64, live: u64, stride: u64) -> u64 {
 /// `years` × 4 epochs; each epoch observes `live_tracks` defects, each defect lives
 /// four epochs, so the tracks queried have the same length on 1 and 30 years and
 /// only the unrelated history grows.
-fn history_queries(dir: &Path, years: usize, sizes: &Sizes, with_commits: bool) -> anyhow::Result<HistoryResult> {
+fn history_queries(
+    dir: &Path,
+    years: usize,
+    sizes: &Sizes,
+    with_commits: bool,
+) -> anyhow::Result<HistoryResult> {
     let store = Store::init(dir)?;
     store.create_asset(ASSET, AssetKind::Bridge, "benchmark bridge", "bench")?;
     let live = sizes.live_tracks;
     let stride = live / 4;
     let epochs = years * 4;
     let base = date_to_unix(parse_date("2027-01-01")?);
-    let (field, _) = write_grid(store.objects(), &deck_field(32, 1), 8, FieldConfig::default())?;
+    let (field, _) = write_grid(
+        store.objects(),
+        &deck_field(32, 1),
+        8,
+        FieldConfig::default(),
+    )?;
     let bar = progress_bar(epochs as u64, &format!("{years}-year history"));
     let start = Instant::now();
     let mut epoch_commits = Vec::new();
@@ -238,7 +268,10 @@ fn history_queries(dir: &Path, years: usize, sizes: &Sizes, with_commits: bool) 
         let committed = store.commit(NewVersion {
             asset: ASSET,
             version: TwinVersion {
-                parents: parent.iter().map(twinvault_schema::ObjectId::to_ref).collect(),
+                parents: parent
+                    .iter()
+                    .map(twinvault_schema::ObjectId::to_ref)
+                    .collect(),
                 field: Some(field.to_ref()),
                 valid_time,
                 author: "bench".into(),
@@ -246,7 +279,10 @@ fn history_queries(dir: &Path, years: usize, sizes: &Sizes, with_commits: bool) 
                 ..Default::default()
             },
             branch: Some("main"),
-            defects: Some(DefectSet { epoch_date: date, defects }),
+            defects: Some(DefectSet {
+                epoch_date: date,
+                defects,
+            }),
             actor: "bench",
         })?;
         epoch_commits.push(t0.elapsed());
@@ -267,12 +303,19 @@ fn history_queries(dir: &Path, years: usize, sizes: &Sizes, with_commits: bool) 
         let t0 = Instant::now();
         let (_, measurements) = store.track_history(ASSET, track)?;
         track_times.push(t0.elapsed());
-        anyhow::ensure!(measurements.len() == 4, "track {track} has {} measurements", measurements.len());
+        anyhow::ensure!(
+            measurements.len() == 4,
+            "track {track} has {} measurements",
+            measurements.len()
+        );
         let when = base + rng.gen_range(0..epochs as i64 * 91 * DAY);
         let t0 = Instant::now();
         let found = store.as_of(ASSET, when)?;
         as_of_times.push(t0.elapsed());
-        anyhow::ensure!(found.is_some_and(|(_, v)| v.valid_time <= when), "as_of({when}) wrong");
+        anyhow::ensure!(
+            found.is_some_and(|(_, v)| v.valid_time <= when),
+            "as_of({when}) wrong"
+        );
     }
 
     let (mut commit_times, mut with_bricks) = (Vec::new(), Vec::new());
@@ -281,10 +324,16 @@ fn history_queries(dir: &Path, years: usize, sizes: &Sizes, with_commits: bool) 
         let bar = progress_bar(sizes.commit_samples as u64, "version commits");
         for i in 0..sizes.commit_samples {
             let t0 = Instant::now();
-            grid.voxel_mut(rng.gen_range(0..32), rng.gen_range(0..32), rng.gen_range(0..32))[0] += 1.0;
+            grid.voxel_mut(
+                rng.gen_range(0..32),
+                rng.gen_range(0..32),
+                rng.gen_range(0..32),
+            )[0] += 1.0;
             let (tree, _) = write_grid(store.objects(), &grid, 8, FieldConfig::default())?;
             let t1 = Instant::now();
-            let head = store.get_ref(ASSET, RefKind::Branch, "main")?.context("main")?;
+            let head = store
+                .get_ref(ASSET, RefKind::Branch, "main")?
+                .context("main")?;
             let committed = store.commit(NewVersion {
                 asset: ASSET,
                 version: TwinVersion {
@@ -306,7 +355,10 @@ fn history_queries(dir: &Path, years: usize, sizes: &Sizes, with_commits: bool) 
         }
         bar.finish_and_clear();
     }
-    let mut epoch_ms: Vec<f64> = epoch_commits.iter().map(|d| d.as_secs_f64() * 1e3).collect();
+    let mut epoch_ms: Vec<f64> = epoch_commits
+        .iter()
+        .map(|d| d.as_secs_f64() * 1e3)
+        .collect();
     Ok(HistoryResult {
         epochs,
         tracks_total,
@@ -340,7 +392,11 @@ fn local_update(dir: &Path) -> anyhow::Result<LocalUpdate> {
     let full_bytes = stats.stored_bytes();
     let base = store.commit(NewVersion {
         asset: ASSET,
-        version: TwinVersion { field: Some(tree.to_ref()), author: "bench".into(), ..Default::default() },
+        version: TwinVersion {
+            field: Some(tree.to_ref()),
+            author: "bench".into(),
+            ..Default::default()
+        },
         branch: Some("main"),
         defects: None,
         actor: "bench",
@@ -352,7 +408,11 @@ fn local_update(dir: &Path) -> anyhow::Result<LocalUpdate> {
     picked.sort_unstable();
     let per_axis = 128 / b;
     for &i in &picked {
-        let (bx, by, bz) = (i % per_axis, (i / per_axis) % per_axis, i / (per_axis * per_axis));
+        let (bx, by, bz) = (
+            i % per_axis,
+            (i / per_axis) % per_axis,
+            i / (per_axis * per_axis),
+        );
         for z in bz * b..(bz + 1) * b {
             for y in by * b..(by + 1) * b {
                 for x in bx * b..(bx + 1) * b {

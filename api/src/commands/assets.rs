@@ -22,7 +22,11 @@ struct AssetView {
 
 pub(crate) fn kind_name(kind: i32) -> String {
     AssetKind::try_from(kind)
-        .map(|k| k.as_str_name().trim_start_matches("ASSET_KIND_").to_ascii_lowercase())
+        .map(|k| {
+            k.as_str_name()
+                .trim_start_matches("ASSET_KIND_")
+                .to_ascii_lowercase()
+        })
         .unwrap_or_else(|_| format!("kind-{kind}"))
 }
 
@@ -34,12 +38,21 @@ fn view(store: &Store, asset: &Asset) -> anyhow::Result<AssetView> {
         name: asset.name.clone(),
         created_at: format_unix(asset.created_at),
         components: asset.components.len(),
-        epochs: store.epochs(&asset.slug)?.into_iter().map(|(d, _)| d).collect(),
+        epochs: store
+            .epochs(&asset.slug)?
+            .into_iter()
+            .map(|(d, _)| d)
+            .collect(),
         refs: store.refs(&asset.slug)?,
     })
 }
 
-pub(crate) fn run(store: &Store, cmd: &AssetCommand, actor: &str, out: Output) -> anyhow::Result<()> {
+pub(crate) fn run(
+    store: &Store,
+    cmd: &AssetCommand,
+    actor: &str,
+    out: Output,
+) -> anyhow::Result<()> {
     match cmd {
         AssetCommand::Create { name, kind, title } => {
             let kind = match kind {
@@ -49,7 +62,9 @@ pub(crate) fn run(store: &Store, cmd: &AssetCommand, actor: &str, out: Output) -
                 AssetKindArg::Other => AssetKind::Other,
             };
             let asset = store.create_asset(name, kind, title.as_deref().unwrap_or(name), actor)?;
-            out.emit(&view(store, &asset)?, |a| format!("created {} {} ({})", a.kind, a.slug, a.id))
+            out.emit(&view(store, &asset)?, |a| {
+                format!("created {} {} ({})", a.kind, a.slug, a.id)
+            })
         }
         AssetCommand::List => {
             let views = store
@@ -60,7 +75,15 @@ pub(crate) fn run(store: &Store, cmd: &AssetCommand, actor: &str, out: Output) -
             out.emit(&views, |views| {
                 views
                     .iter()
-                    .map(|a| format!("{:<24} {:<8} {} epochs  {}", a.slug, a.kind, a.epochs.len(), a.name))
+                    .map(|a| {
+                        format!(
+                            "{:<24} {:<8} {} epochs  {}",
+                            a.slug,
+                            a.kind,
+                            a.epochs.len(),
+                            a.name
+                        )
+                    })
                     .collect::<Vec<_>>()
                     .join("\n")
             })
@@ -78,7 +101,12 @@ pub(crate) fn run(store: &Store, cmd: &AssetCommand, actor: &str, out: Output) -
                     a.epochs.join(", ")
                 );
                 for r in &a.refs {
-                    text.push_str(&format!("{}/{} -> {}\n", r.kind.prefix(), r.name, &r.target[..12]));
+                    text.push_str(&format!(
+                        "{}/{} -> {}\n",
+                        r.kind.prefix(),
+                        r.name,
+                        &r.target[..12]
+                    ));
                 }
                 text
             })

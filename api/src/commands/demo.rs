@@ -30,10 +30,20 @@ pub(crate) fn run(dir: &Path, out: Output) -> anyhow::Result<()> {
 
 fn text(s: &DemoSummary, store: &Path, report: &Path) -> String {
     let mut t = String::new();
-    let _ = writeln!(t, "demo store: {}\n\nlog of main (newest first):", store.display());
+    let _ = writeln!(
+        t,
+        "demo store: {}\n\nlog of main (newest first):",
+        store.display()
+    );
     for id in &s.log {
         let v = s.versions.iter().find(|v| &v.id == id);
-        let _ = writeln!(t, "  {}  {}  {}", &id[..12], v.map_or("", |v| &v.epoch), v.map_or("", |v| &v.message));
+        let _ = writeln!(
+            t,
+            "  {}  {}  {}",
+            &id[..12],
+            v.map_or("", |v| &v.epoch),
+            v.map_or("", |v| &v.message)
+        );
     }
     let d = &s.diff_first_last;
     let bricks = d.changed_bricks.as_ref().map_or(0, Vec::len);
@@ -71,12 +81,30 @@ fn html(s: &DemoSummary) -> String {
         .crack_track
         .iter()
         .enumerate()
-        .map(|(i, c)| (pad + i as f64 / n * (w - 2.0 * pad), h - pad - c.1 / max_len * (h - 2.0 * pad)))
+        .map(|(i, c)| {
+            (
+                pad + i as f64 / n * (w - 2.0 * pad),
+                h - pad - c.1 / max_len * (h - 2.0 * pad),
+            )
+        })
         .collect();
     let mut svg = format!("<svg xmlns='http://www.w3.org/2000/svg' width='{w}' height='{h}'>");
-    let _ = write!(svg, "<line x1='{pad}' y1='{}' x2='{}' y2='{}' stroke='#444'/>", h - pad, w - pad, h - pad);
-    let path: Vec<String> = points.iter().map(|(x, y)| format!("{x:.1},{y:.1}")).collect();
-    let _ = write!(svg, "<polyline fill='none' stroke='#c0392b' stroke-width='2' points='{}'/>", path.join(" "));
+    let _ = write!(
+        svg,
+        "<line x1='{pad}' y1='{}' x2='{}' y2='{}' stroke='#444'/>",
+        h - pad,
+        w - pad,
+        h - pad
+    );
+    let path: Vec<String> = points
+        .iter()
+        .map(|(x, y)| format!("{x:.1},{y:.1}"))
+        .collect();
+    let _ = write!(
+        svg,
+        "<polyline fill='none' stroke='#c0392b' stroke-width='2' points='{}'/>",
+        path.join(" ")
+    );
     for ((x, y), c) in points.iter().zip(&s.crack_track) {
         let _ = write!(
             svg,
@@ -89,7 +117,13 @@ fn html(s: &DemoSummary) -> String {
     svg.push_str("</svg>");
     let mut rows = String::new();
     for v in s.versions.iter().rev() {
-        let _ = write!(rows, "<tr><td><code>{}</code></td><td>{}</td><td>{}</td></tr>", &v.id[..12], v.epoch, v.message);
+        let _ = write!(
+            rows,
+            "<tr><td><code>{}</code></td><td>{}</td><td>{}</td></tr>",
+            &v.id[..12],
+            v.epoch,
+            v.message
+        );
     }
     let d = &s.diff_first_last;
     format!(

@@ -1,9 +1,9 @@
 //! `twinvault log|show|diff|tag|defects`: reading history.
 
 use serde::Serialize;
+use twinvault_schema::ObjectId;
 use twinvault_schema::record::{DefectClass, TwinVersion};
 use twinvault_schema::time::{format_unix, parse_instant};
-use twinvault_schema::ObjectId;
 use twinvault_store::{RefKind, Store};
 
 use crate::cli::{DefectsArgs, DiffArgs, LogArgs, ShowArgs, TagArgs};
@@ -30,7 +30,11 @@ fn hex_ref(r: Option<&twinvault_schema::record::ObjectRef>) -> Option<String> {
     r.map(|r| hex::encode(&r.hash))
 }
 
-pub(crate) fn version_view(store: &Store, id: &ObjectId, v: &TwinVersion) -> anyhow::Result<VersionView> {
+pub(crate) fn version_view(
+    store: &Store,
+    id: &ObjectId,
+    v: &TwinVersion,
+) -> anyhow::Result<VersionView> {
     Ok(VersionView {
         id: id.to_hex(),
         parents: v.parents.iter().map(|p| hex::encode(&p.hash)).collect(),
@@ -41,20 +45,38 @@ pub(crate) fn version_view(store: &Store, id: &ObjectId, v: &TwinVersion) -> any
         field: hex_ref(v.field.as_ref()),
         mesh: hex_ref(v.mesh.as_ref()),
         defects: hex_ref(v.defects.as_ref()),
-        job: v.job.as_ref().map(|j| format!("{} ({})", j.kind, j.code_version)),
-        metrics: v.metrics.iter().map(|m| (m.name.clone(), m.value, m.unit.clone())).collect(),
+        job: v
+            .job
+            .as_ref()
+            .map(|j| format!("{} ({})", j.kind, j.code_version)),
+        metrics: v
+            .metrics
+            .iter()
+            .map(|m| (m.name.clone(), m.value, m.unit.clone()))
+            .collect(),
         signed_by: store.verify_signature(id)?.map(|s| s.party),
     })
 }
 
 fn version_text(v: &VersionView) -> String {
-    let short = |s: &Option<String>| s.as_deref().map_or("-".to_string(), |h| h[..12].to_string());
+    let short = |s: &Option<String>| {
+        s.as_deref()
+            .map_or("-".to_string(), |h| h[..12].to_string())
+    };
     let mut text = format!(
         "version  {}\nvalid    {}\nauthor   {}\nparents  {}\nfield    {}\nmesh     {}\ndefects  {}\n",
         v.id,
         v.valid_time,
         v.author,
-        if v.parents.is_empty() { "-".into() } else { v.parents.iter().map(|p| &p[..12]).collect::<Vec<_>>().join(" ") },
+        if v.parents.is_empty() {
+            "-".into()
+        } else {
+            v.parents
+                .iter()
+                .map(|p| &p[..12])
+                .collect::<Vec<_>>()
+                .join(" ")
+        },
         short(&v.field),
         short(&v.mesh),
         short(&v.defects),
@@ -65,7 +87,11 @@ fn version_text(v: &VersionView) -> String {
     for (name, value, unit) in &v.metrics {
         text.push_str(&format!("metric   {name} = {value} {unit}\n"));
     }
-    text.push_str(&format!("signed   {}\n\n    {}\n", v.signed_by.as_deref().unwrap_or("-"), v.message));
+    text.push_str(&format!(
+        "signed   {}\n\n    {}\n",
+        v.signed_by.as_deref().unwrap_or("-"),
+        v.message
+    ));
     text
 }
 
@@ -78,7 +104,15 @@ pub(crate) fn log(store: &Store, args: &LogArgs, out: Output) -> anyhow::Result<
     out.emit(&views, |views| {
         views
             .iter()
-            .map(|v| format!("{}  {}  {}  {}", &v.id[..12], v.valid_time, v.author, v.message))
+            .map(|v| {
+                format!(
+                    "{}  {}  {}  {}",
+                    &v.id[..12],
+                    v.valid_time,
+                    v.author,
+                    v.message
+                )
+            })
             .collect::<Vec<_>>()
             .join("\n")
     })
@@ -88,9 +122,9 @@ pub(crate) fn show(store: &Store, args: &ShowArgs, out: Output) -> anyhow::Resul
     let (id, version) = match &args.as_of {
         Some(when) => {
             let t = parse_instant(when)?;
-            store
-                .as_of(&args.asset, t)?
-                .ok_or_else(|| anyhow::anyhow!("asset {:?} has no version on main as of {when}", args.asset))?
+            store.as_of(&args.asset, t)?.ok_or_else(|| {
+                anyhow::anyhow!("asset {:?} has no version on main as of {when}", args.asset)
+            })?
         }
         None => {
             let id = store.resolve(&args.asset, args.rev.as_deref().unwrap_or("main"))?;
@@ -133,7 +167,11 @@ pub(crate) fn tag(store: &Store, args: &TagArgs, actor: &str, out: Output) -> an
                 .join("\n")
         });
     };
-    let kind = if args.named { RefKind::Name } else { RefKind::Tag };
+    let kind = if args.named {
+        RefKind::Name
+    } else {
+        RefKind::Tag
+    };
     let target = store.set_ref(&args.asset, kind, name, &args.rev, actor)?;
     out.emit(
         &serde_json::json!({ "kind": kind, "name": name, "target": target.to_hex() }),
@@ -143,7 +181,11 @@ pub(crate) fn tag(store: &Store, args: &TagArgs, actor: &str, out: Output) -> an
 
 fn class_name(class: i32) -> String {
     DefectClass::try_from(class)
-        .map(|c| c.as_str_name().trim_start_matches("DEFECT_CLASS_").to_ascii_lowercase())
+        .map(|c| {
+            c.as_str_name()
+                .trim_start_matches("DEFECT_CLASS_")
+                .to_ascii_lowercase()
+        })
         .unwrap_or_else(|_| format!("class-{class}"))
 }
 
@@ -193,11 +235,19 @@ pub(crate) fn defects(store: &Store, args: &DefectsArgs, out: Output) -> anyhow:
             out.emit(&rows, |_| {
                 tracks
                     .iter()
-                    .map(|t| format!("{:>8}  {:<14} {:<12} {} .. {}", t.id, class_name(t.class), t.component_id, t.first_seen, t.last_seen))
+                    .map(|t| {
+                        format!(
+                            "{:>8}  {:<14} {:<12} {} .. {}",
+                            t.id,
+                            class_name(t.class),
+                            t.component_id,
+                            t.first_seen,
+                            t.last_seen
+                        )
+                    })
                     .collect::<Vec<_>>()
                     .join("\n")
             })
         }
     }
 }
-

@@ -77,7 +77,11 @@ pub(crate) fn export(store: &Store, cmd: &ExportCommand, out: Output) -> anyhow:
 
 pub(crate) fn key(store: &Store, cmd: &KeyCommand, actor: &str, out: Output) -> anyhow::Result<()> {
     match cmd {
-        KeyCommand::Generate { party, role, out: path } => {
+        KeyCommand::Generate {
+            party,
+            role,
+            out: path,
+        } => {
             if !["authority", "concessionaire", "auditor"].contains(&role.as_str()) {
                 bail!("--role {role:?}: expected authority, concessionaire or auditor");
             }
@@ -89,26 +93,43 @@ pub(crate) fn key(store: &Store, cmd: &KeyCommand, actor: &str, out: Output) -> 
             std::fs::write(path, hex::encode(key.to_bytes()))
                 .with_context(|| format!("writing {}", path.display()))?;
             store.register_party(
-                &Party { name: party.clone(), role: role.clone(), public_key: public.to_vec() },
+                &Party {
+                    name: party.clone(),
+                    role: role.clone(),
+                    public_key: public.to_vec(),
+                },
                 actor,
             )?;
-            out.emit(&serde_json::json!({ "party": party, "public_key": hex::encode(public) }), |_| {
-                format!("registered {party} ({role}); secret key in {}", path.display())
-            })
+            out.emit(
+                &serde_json::json!({ "party": party, "public_key": hex::encode(public) }),
+                |_| {
+                    format!(
+                        "registered {party} ({role}); secret key in {}",
+                        path.display()
+                    )
+                },
+            )
         }
     }
 }
 
 pub(crate) fn sign(store: &Store, args: &SignArgs, out: Output) -> anyhow::Result<()> {
-    let text = std::fs::read_to_string(&args.key).with_context(|| format!("reading {}", args.key.display()))?;
+    let text = std::fs::read_to_string(&args.key)
+        .with_context(|| format!("reading {}", args.key.display()))?;
     let bytes: [u8; 32] = hex::decode(text.trim())
         .ok()
         .and_then(|b| b.try_into().ok())
-        .ok_or_else(|| anyhow::anyhow!("{}: not a 32-byte hex ed25519 secret key", args.key.display()))?;
+        .ok_or_else(|| {
+            anyhow::anyhow!(
+                "{}: not a 32-byte hex ed25519 secret key",
+                args.key.display()
+            )
+        })?;
     let key = SigningKey::from_bytes(&bytes);
     let id = store.resolve(&args.asset, &args.rev)?;
     store.sign_version(&id, &args.party, &key)?;
-    out.emit(&serde_json::json!({ "version": id.to_hex(), "party": args.party }), |_| {
-        format!("{} signed by {}", id.short(), args.party)
-    })
+    out.emit(
+        &serde_json::json!({ "version": id.to_hex(), "party": args.party }),
+        |_| format!("{} signed by {}", id.short(), args.party),
+    )
 }

@@ -10,8 +10,10 @@ use super::ObjectBackend;
 use crate::{Objects, StoreError};
 
 /// Runs every case, each against a fresh backend from `make`.
+type Case = fn(Arc<dyn ObjectBackend>);
+
 pub fn run(make: &dyn Fn() -> Arc<dyn ObjectBackend>) {
-    let cases: [(&str, fn(Arc<dyn ObjectBackend>)); 6] = [
+    let cases: [(&str, Case); 6] = [
         ("round_trip", round_trip),
         ("second_put_is_a_no_op", second_put_is_a_no_op),
         ("absent_and_delete", absent_and_delete),
@@ -44,7 +46,9 @@ fn round_trip(backend: Arc<dyn ObjectBackend>) {
     let objects = Objects::new(backend);
     let small = payload(10, 1);
     let large = payload(300_000, 2);
-    let ids = objects.put_many([small.as_slice(), large.as_slice(), b"".as_slice()]).unwrap();
+    let ids = objects
+        .put_many([small.as_slice(), large.as_slice(), b"".as_slice()])
+        .unwrap();
     assert_eq!(ids[0], ObjectId::of(&small));
     assert_eq!(objects.get(&ids[0]).unwrap(), small);
     assert_eq!(objects.get(&ids[1]).unwrap(), large);
@@ -61,7 +65,10 @@ fn second_put_is_a_no_op(backend: Arc<dyn ObjectBackend>) {
     assert_eq!(objects.stats().objects(), 1);
     assert_eq!(objects.stats().stored_bytes(), stored_once);
     let stored = backend.get(&id).unwrap().unwrap();
-    assert!(!backend.put(&id, &stored).unwrap(), "backend rewrote an existing object");
+    assert!(
+        !backend.put(&id, &stored).unwrap(),
+        "backend rewrote an existing object"
+    );
     assert_eq!(backend.list().unwrap(), vec![id]);
 }
 
@@ -105,7 +112,10 @@ fn damaged_bytes_are_detected(backend: Arc<dyn ObjectBackend>) {
         backend.delete(&id).unwrap();
         backend.put(&id, &damaged).unwrap();
         let err = objects.get(&id).unwrap_err();
-        assert!(matches!(err, StoreError::Corrupt { .. }), "bit {bit}: {err}");
+        assert!(
+            matches!(err, StoreError::Corrupt { .. }),
+            "bit {bit}: {err}"
+        );
     }
 }
 
