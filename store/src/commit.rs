@@ -9,12 +9,13 @@ use std::collections::BTreeSet;
 use ed25519_dalek::{Signer, SigningKey, Verifier, VerifyingKey};
 use sled::Transactional;
 use sled::transaction::{ConflictableTransactionError, TransactionError};
-use twinvault_schema::record::{DefectSet, DefectTrack, Signature, TwinVersion};
+use twinvault_schema::record::{DefectSet, Signature, TwinVersion};
 use twinvault_schema::{ObjectId, decode_record, encode_record};
 
 use crate::audit::{AuditNote, append_audit};
-use crate::keys::{RefKind, VersionEntry, observation_key, ref_key, timeline_key, track_key};
+use crate::keys::{RefKind, VersionEntry, ref_key, timeline_key, track_key};
 use crate::store::now;
+use crate::tracks::{observations, observe};
 use crate::{Result, Store, StoreError};
 
 /// A version to commit.
@@ -42,6 +43,7 @@ pub struct Committed {
 #[derive(Debug)]
 enum Refusal {
     Stale { actual: Option<ObjectId> },
+    CorruptTrack(u64),
 }
 
 impl Store {
@@ -102,33 +104,26 @@ impl Store {
             .first()
             .map(|p| ObjectId::from_slice(&p.hash))
             .transpose()?;
-        self.objects().put(&bytes)?;
-
         let recorded_at = now();
         let entry = VersionEntry {
             asset,
             valid_time: version.valid_time,
             recorded_at,
         }
-        .encode();
-        let track_updates = new
-            .defects
-            .as_ref()
-            .map(|d| defect_rows(&asset, d, &version))
-            .unwrap_or_default();
+        .encode_with(&bytes);
+        let seen = new.defects.as_ref().map(observations).unwrap_or_default();
         let t = &self.trees;
         let trees = [
             t.versions.clone(),
             t.refs.clone(),
             t.timeline.clone(),
             t.tracks.clone(),
-            t.observations.clone(),
             t.meta.clone(),
             t.audit.clone(),
         ];
         let result = trees.transaction(|tx| {
-            let (versions, refs, timeline, tracks, observations, meta, audit) =
-                (&tx[0], &tx[1], &tx[2], &tx[3], &tx[4], &tx[5], &tx[6]);
+            let (versions, refs, timeline, tracks, meta, audit) =
+                (&tx[0], &tx[1], &tx[2], &tx[3], &tx[4], &tx[5]);
             versions.insert(id.as_bytes().as_slice(), entry.as_slice())?;
             if let Some(branch) = new.branch {
                 let key = ref_key(&asset, RefKind::Branch, branch);
@@ -144,14 +139,16 @@ impl Store {
                     timeline.insert(timeline_key(&asset, version.valid_time, &id), &[])?;
                 }
             }
-            for row in &track_updates {
-                let key = track_key(&asset, row.track.id);
-                let track = match tracks.get(&key)? {
-                    Some(existing) => merge_track(&existing, &row.track),
-                    None => row.track.clone(),
-                };
+            for observation in &seen {
+                let key = track_key(&asset, observation.track_id());
+                let existing = tracks.get(&key)?;
+                let track =
+                    observe(existing.as_deref(), &version.asset_id, observation).map_err(|_| {
+                        ConflictableTransactionError::Abort(Refusal::CorruptTrack(
+                            observation.track_id(),
+                        ))
+                    })?;
                 tracks.insert(key, encode_record(&track))?;
-                observations.insert(row.observation_key.as_slice(), row.measurement.as_slice())?;
             }
             let detail = format!(
                 "branch={} parents={}",
@@ -180,6 +177,12 @@ impl Store {
                     actual: actual.map_or("no version".into(), |p| p.to_hex()),
                 });
             }
+            Err(TransactionError::Abort(Refusal::CorruptTrack(track))) => {
+                return Err(StoreError::invalid(
+                    "tracks index",
+                    format!("the stored record of track {track} does not decode; run fsck"),
+                ));
+            }
             Err(TransactionError::Storage(e)) => return Err(e.into()),
         }
         self.flush()?;
@@ -188,12 +191,28 @@ impl Store {
 
     /// Reads a version record, verifying its signature when it has one.
     pub fn version(&self, id: &ObjectId) -> Result<TwinVersion> {
-        if self.version_entry(id)?.is_none() {
-            return Err(StoreError::MissingObject(*id));
-        }
-        let version = self.objects().get_record(id)?;
+        let version = self.load_version(id)?;
         self.verify_signature(id)?;
         Ok(version)
+    }
+
+    /// Reads a version record from the index, checking it against its hash.
+    pub(crate) fn load_version(&self, id: &ObjectId) -> Result<TwinVersion> {
+        let raw = self
+            .trees
+            .versions
+            .get(id.as_bytes())?
+            .ok_or(StoreError::MissingObject(*id))?;
+        let bytes = raw.get(VersionEntry::LEN..).unwrap_or_default();
+        let actual = ObjectId::of(bytes);
+        if actual != *id {
+            return Err(StoreError::Corrupt {
+                id: *id,
+                location: format!("{} (versions index)", self.root().display()),
+                reason: format!("record hashes to {actual}"),
+            });
+        }
+        decode_record(bytes).map_err(|source| StoreError::Record { id: *id, source })
     }
 
     /// The version's signature, checked: `Ok(None)` when unsigned.
@@ -306,54 +325,4 @@ fn check_defects(defects: &DefectSet) -> Result<()> {
         }
     }
     Ok(())
-}
-
-struct TrackRow {
-    track: DefectTrack,
-    observation_key: Vec<u8>,
-    measurement: Vec<u8>,
-}
-
-fn defect_rows(
-    asset: &crate::keys::AssetId,
-    set: &DefectSet,
-    version: &TwinVersion,
-) -> Vec<TrackRow> {
-    set.defects
-        .iter()
-        .map(|d| {
-            let mut m = d.measurement.clone().unwrap_or_default();
-            m.track_id = d.track_id;
-            m.epoch_date = set.epoch_date.clone();
-            TrackRow {
-                track: DefectTrack {
-                    id: d.track_id,
-                    asset_id: version.asset_id.clone(),
-                    class: d.class,
-                    component_id: d.component_id.clone(),
-                    first_seen: set.epoch_date.clone(),
-                    last_seen: set.epoch_date.clone(),
-                    closed_on: String::new(),
-                },
-                observation_key: observation_key(asset, d.track_id, &set.epoch_date),
-                measurement: prost::Message::encode_to_vec(&m),
-            }
-        })
-        .collect()
-}
-
-fn merge_track(existing: &[u8], seen: &DefectTrack) -> DefectTrack {
-    match decode_record::<DefectTrack>(existing) {
-        Ok(mut track) => {
-            // ISO dates compare as strings.
-            if seen.first_seen < track.first_seen {
-                track.first_seen = seen.first_seen.clone();
-            }
-            if seen.last_seen > track.last_seen {
-                track.last_seen = seen.last_seen.clone();
-            }
-            track
-        }
-        Err(_) => seen.clone(),
-    }
 }

@@ -16,7 +16,7 @@ use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::properties::WriterProperties;
 use twinvault_schema::arrow as tables;
 use twinvault_schema::record::{
-    AuditEntry, DefectClass, DefectSet, Epoch, Job, JobState, Measurement, Signature, TwinVersion,
+    AuditEntry, DefectClass, DefectSet, DefectTrack, Epoch, Job, JobState, Signature, TwinVersion,
 };
 use twinvault_schema::{ObjectId, decode_record, time};
 
@@ -110,7 +110,7 @@ impl Store {
             let Some(entry) = VersionEntry::decode(&v) else {
                 continue;
             };
-            let version: TwinVersion = self.objects().get_record(&vid)?;
+            let version: TwinVersion = self.load_version(&vid)?;
             asset.append_value(self.slug_or_hex(&entry.asset));
             id.append_value(vid.to_hex());
             for p in &version.parents {
@@ -202,7 +202,7 @@ impl Store {
         let (mut date, mut track) = (Date32Builder::new(), UInt64Builder::new());
         for kv in self.trees.versions.iter() {
             let vid = ObjectId::from_slice(&kv?.0)?;
-            let v: TwinVersion = self.objects().get_record(&vid)?;
+            let v: TwinVersion = self.load_version(&vid)?;
             let Some(set_id) = ObjectId::from_ref(v.defects.as_ref())? else {
                 continue;
             };
@@ -241,29 +241,35 @@ impl Store {
             UInt32Builder::new(),
         );
         let mut f: Vec<Float64Builder> = (0..9).map(|_| Float64Builder::new()).collect();
-        for kv in self.trees.observations.iter() {
-            let (k, v) = kv?;
-            let m: Measurement = prost::Message::decode(v.as_ref())
-                .map_err(|e| StoreError::invalid("measurement", e.to_string()))?;
-            asset.append_value(self.slug_or_hex(&k[..ASSET_ID_LEN]));
-            track.append_value(m.track_id);
-            date.append_value(days(&m.epoch_date)?);
-            let p = m.position.unwrap_or_default();
-            let values = [
-                m.length_mm,
-                m.max_width_mm,
-                m.mean_width_mm,
-                m.area_m2,
-                m.depth_mm,
-                m.volume_m3,
-                p.x,
-                p.y,
-                p.z,
-            ];
-            for (b, value) in f.iter_mut().zip(values) {
-                b.append_value(value);
+        let all = self
+            .trees
+            .tracks
+            .iter()
+            .map(|kv| -> Result<DefectTrack> { Ok(decode_record(&kv?.1)?) });
+        for track_record in all {
+            let track_record = track_record?;
+            let slug = self.slug_or_hex(&track_record.asset_id);
+            for m in &track_record.measurements {
+                asset.append_value(&slug);
+                track.append_value(m.track_id);
+                date.append_value(days(&m.epoch_date)?);
+                let p = m.position.unwrap_or_default();
+                let values = [
+                    m.length_mm,
+                    m.max_width_mm,
+                    m.mean_width_mm,
+                    m.area_m2,
+                    m.depth_mm,
+                    m.volume_m3,
+                    p.x,
+                    p.y,
+                    p.z,
+                ];
+                for (b, value) in f.iter_mut().zip(values) {
+                    b.append_value(value);
+                }
+                state.append_value(m.condition_state);
             }
-            state.append_value(m.condition_state);
         }
         let mut columns: Vec<ArrayRef> = vec![
             Arc::new(asset.finish()),

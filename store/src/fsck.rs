@@ -62,6 +62,8 @@ impl Store {
                 report
                     .problems
                     .push(format!("versions index: entry of {id} is malformed"));
+            } else if let Err(e) = self.load_version(&id) {
+                report.problems.push(e.to_string());
             }
             match self.verify_signature(&id) {
                 Ok(Some(_)) => report.signatures_verified += 1,

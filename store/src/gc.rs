@@ -117,7 +117,7 @@ impl Store {
             let Some(meta) = self.objects().backend().meta(&id)? else {
                 continue;
             };
-            if meta.modified < cutoff || dropped.contains(&id) {
+            if meta.modified < cutoff {
                 report.freed_bytes += meta.stored_bytes;
                 doomed.push(id);
             }

@@ -64,7 +64,7 @@ impl Store {
         let mut out = Vec::new();
         match node {
             Node::Version => {
-                let v: TwinVersion = self.record(id)?;
+                let v: TwinVersion = self.load_version(id)?;
                 for p in &v.parents {
                     push(&mut out, Node::Version, Some(p))?;
                 }

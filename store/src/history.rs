@@ -77,8 +77,8 @@ impl Store {
         Ok(Some((id, self.version(&id)?)))
     }
 
-    /// The track `track` of `slug` and its measurements in epoch order. Reads only
-    /// this track's keys, so the cost follows its own length, not the store's.
+    /// The track `track` of `slug` and its measurements in epoch order: one index
+    /// lookup, so the cost follows the track's own length, not the store's.
     pub fn track_history(&self, slug: &str, track: u64) -> Result<(DefectTrack, Vec<Measurement>)> {
         let asset = self.asset_key(slug)?;
         let key = track_key(&asset, track);
@@ -91,17 +91,8 @@ impl Store {
                 asset: slug.to_string(),
                 name: track.to_string(),
             })?;
-        let record: DefectTrack = decode_record(&record)?;
-        let measurements = self
-            .trees
-            .observations
-            .scan_prefix(&key)
-            .map(|kv| {
-                let (_, v) = kv?;
-                prost::Message::decode(v.as_ref())
-                    .map_err(|e| StoreError::invalid("measurement", format!("track {track}: {e}")))
-            })
-            .collect::<Result<Vec<Measurement>>>()?;
+        let mut record: DefectTrack = decode_record(&record)?;
+        let measurements = std::mem::take(&mut record.measurements);
         Ok((record, measurements))
     }
 

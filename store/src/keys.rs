@@ -77,12 +77,10 @@ pub(crate) fn track_key(asset: &AssetId, track: u64) -> Vec<u8> {
     concat(&[asset, &track.to_be_bytes()])
 }
 
-pub(crate) fn observation_key(asset: &AssetId, track: u64, epoch_date: &str) -> Vec<u8> {
-    concat(&[asset, &track.to_be_bytes(), epoch_date.as_bytes()])
-}
-
-/// What the `versions` tree keeps per version: enough for GC and listings without
-/// reading the version object.
+/// The head of a `versions` tree value: enough for GC and listings without
+/// decoding the record, which follows it. Version records live in the index, not
+/// the object backend, so that a commit costs one fsync of sled and nothing more;
+/// they are content-addressed all the same (the key is the record's hash).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) struct VersionEntry {
     pub asset: AssetId,
@@ -91,16 +89,20 @@ pub(crate) struct VersionEntry {
 }
 
 impl VersionEntry {
-    pub(crate) fn encode(&self) -> Vec<u8> {
+    pub(crate) const LEN: usize = ASSET_ID_LEN + 16;
+
+    /// The entry followed by the version record's canonical bytes.
+    pub(crate) fn encode_with(&self, record: &[u8]) -> Vec<u8> {
         concat(&[
             &self.asset,
             &time_key(self.valid_time),
             &time_key(self.recorded_at),
+            record,
         ])
     }
 
     pub(crate) fn decode(bytes: &[u8]) -> Option<Self> {
-        if bytes.len() != ASSET_ID_LEN + 16 {
+        if bytes.len() < Self::LEN {
             return None;
         }
         let mut asset = [0u8; ASSET_ID_LEN];
@@ -131,6 +133,6 @@ mod tests {
             valid_time: -7,
             recorded_at: 99,
         };
-        assert_eq!(VersionEntry::decode(&e.encode()), Some(e));
+        assert_eq!(VersionEntry::decode(&e.encode_with(b"record")), Some(e));
     }
 }

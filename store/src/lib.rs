@@ -37,6 +37,7 @@ mod keys;
 mod objects;
 mod store;
 pub mod tiles;
+mod tracks;
 
 pub use commit::{Committed, NewVersion};
 pub use error::{Result, StoreError};

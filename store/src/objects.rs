@@ -1,6 +1,7 @@
 //! Content-addressed objects over a backend: BLAKE3 of the canonical bytes names
 //! them, zstd shrinks them, and every read re-hashes what it decompressed.
 
+use std::collections::BTreeSet;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -12,6 +13,9 @@ use crate::{Result, StoreError};
 /// zstd level: 1 keeps writes close to raw-disk speed; field bricks gain little
 /// from higher levels.
 const DEFAULT_LEVEL: i32 = 1;
+
+/// Below this many bytes a batch compresses on one thread; spawning costs more.
+const PARALLEL_BYTES: usize = 256 << 10;
 
 /// What this handle has written since it was opened.
 #[derive(Debug, Default)]
@@ -64,23 +68,20 @@ impl Objects {
     /// Stores several objects with one durable batch; ids in input order.
     pub fn put_many<'a>(&self, items: impl IntoIterator<Item = &'a [u8]>) -> Result<Vec<ObjectId>> {
         let mut ids = Vec::new();
-        let mut pending: Vec<(ObjectId, Vec<u8>)> = Vec::new();
+        let mut fresh: Vec<(ObjectId, &[u8])> = Vec::new();
+        let mut queued = BTreeSet::new();
         for bytes in items {
             let id = ObjectId::of(bytes);
             ids.push(id);
-            if pending.iter().any(|(p, _)| *p == id) || self.backend.contains(&id)? {
-                continue;
+            if !queued.contains(&id) && !self.backend.contains(&id)? {
+                queued.insert(id);
+                fresh.push((id, bytes));
             }
-            let stored =
-                zstd::bulk::compress(bytes, self.level).map_err(|e| StoreError::Backend {
-                    backend: self.backend.location(None),
-                    reason: format!("compressing {id}: {e}"),
-                })?;
-            pending.push((id, stored));
         }
-        if pending.is_empty() {
+        if fresh.is_empty() {
             return Ok(ids);
         }
+        let pending = self.compress_all(&fresh)?;
         let batch: Vec<(ObjectId, &[u8])> =
             pending.iter().map(|(id, s)| (*id, s.as_slice())).collect();
         let written = self.backend.put_many(&batch)?;
@@ -90,6 +91,41 @@ impl Objects {
         let stored: u64 = pending.iter().map(|(_, s)| s.len() as u64).sum();
         self.stats.stored_bytes.fetch_add(stored, Ordering::Relaxed);
         Ok(ids)
+    }
+
+    /// Compresses on every core: a batch's compression then costs less than its
+    /// fsyncs, which are what a write is waiting on.
+    fn compress_all(&self, fresh: &[(ObjectId, &[u8])]) -> Result<Vec<(ObjectId, Vec<u8>)>> {
+        let compress = |(id, bytes): &(ObjectId, &[u8])| {
+            zstd::bulk::compress(bytes, self.level)
+                .map(|stored| (*id, stored))
+                .map_err(|e| StoreError::Backend {
+                    backend: self.backend.location(None),
+                    reason: format!("compressing {id}: {e}"),
+                })
+        };
+        let total: usize = fresh.iter().map(|(_, b)| b.len()).sum();
+        let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+        if threads == 1 || total < PARALLEL_BYTES {
+            return fresh.iter().map(compress).collect();
+        }
+        let chunk = fresh.len().div_ceil(threads);
+        std::thread::scope(|scope| {
+            let handles: Vec<_> = fresh
+                .chunks(chunk)
+                .map(|part| {
+                    scope.spawn(move || part.iter().map(compress).collect::<Result<Vec<_>>>())
+                })
+                .collect();
+            let mut out = Vec::with_capacity(fresh.len());
+            for handle in handles {
+                out.extend(handle.join().map_err(|_| StoreError::Backend {
+                    backend: self.backend.location(None),
+                    reason: "a compression thread panicked".into(),
+                })??);
+            }
+            Ok(out)
+        })
     }
 
     pub fn put_record<R: StoredRecord>(&self, record: &R) -> Result<ObjectId> {

@@ -30,7 +30,6 @@ pub(crate) struct Trees {
     pub refs: sled::Tree,
     pub timeline: sled::Tree,
     pub tracks: sled::Tree,
-    pub observations: sled::Tree,
     pub jobs: sled::Tree,
     pub signatures: sled::Tree,
     pub parties: sled::Tree,
@@ -43,6 +42,9 @@ impl Trees {
             .path(path)
             .mode(sled::Mode::LowSpace)
             .cache_capacity(256 << 20)
+            // Every write path flushes itself before returning; a background
+            // flusher would only add fsyncs that collide with theirs.
+            .flush_every_ms(None)
             .open()?;
         let t = |name: &str| db.open_tree(name);
         Ok(Self {
@@ -54,7 +56,6 @@ impl Trees {
             refs: t("refs")?,
             timeline: t("timeline")?,
             tracks: t("tracks")?,
-            observations: t("observations")?,
             jobs: t("jobs")?,
             signatures: t("signatures")?,
             parties: t("parties")?,

@@ -14,8 +14,7 @@ use twinvault_store::{NewVersion, RefKind, Store, StoreError, bricks};
 const SLUG: &str = "culvert-7";
 
 fn object_path(store: &Store, id: &ObjectId) -> PathBuf {
-    let hex = id.to_hex();
-    store.root().join("objects").join(&hex[..2]).join(&hex[2..])
+    PathBuf::from(store.objects().backend().location(Some(id)))
 }
 
 fn commit(store: &Store, parent: Option<ObjectId>, n: usize) -> ObjectId {
@@ -115,8 +114,11 @@ fn init_refuses_an_existing_store() {
 
 #[test]
 fn truncated_object_is_corrupt() {
-    let (_dir, store, [_, v2]) = small_store();
-    let path = object_path(&store, &v2);
+    let (_dir, store, [v1, v2]) = small_store();
+    let field = ObjectId::from_ref(store.version(&v2).unwrap().field.as_ref())
+        .unwrap()
+        .unwrap();
+    let path = object_path(&store, &field);
     let len = fs::metadata(&path).unwrap().len();
     fs::OpenOptions::new()
         .write(true)
@@ -124,21 +126,23 @@ fn truncated_object_is_corrupt() {
         .unwrap()
         .set_len(len / 2)
         .unwrap();
-    match store.version(&v2).unwrap_err() {
+    match bricks::read_grid(store.objects(), &field).unwrap_err() {
         StoreError::Corrupt {
             id, ref location, ..
         } => {
-            assert_eq!(id, v2);
-            assert!(location.contains(&v2.to_hex()[2..]), "{location}");
+            assert_eq!(id, field);
+            assert!(location.contains(&field.to_hex()), "{location}");
         }
         e => panic!("expected Corrupt, got {e}"),
     }
     let problems = store.fsck().unwrap().problems;
     assert!(
-        problems.iter().any(|p| p.contains(&v2.to_hex())),
+        problems.iter().any(|p| p.contains(&field.to_hex())),
         "{problems:?}"
     );
-    assert!(store.log(SLUG, "main", 10).is_err());
+    assert!(store.diff(SLUG, &v1.to_hex(), &v2.to_hex()).is_err());
+    // The version record itself (in the index) is untouched and still reads.
+    assert_eq!(store.version(&v2).unwrap().parents.len(), 1);
 }
 
 #[test]
@@ -343,7 +347,10 @@ fn signatures_verify_and_foreign_keys_are_refused() {
 
     // A registered party keeps its key: a second key would unverify its signatures.
     let err = store
-        .register_party(&party(other.verifying_key().to_bytes().to_vec()), "authority")
+        .register_party(
+            &party(other.verifying_key().to_bytes().to_vec()),
+            "authority",
+        )
         .unwrap_err();
     assert!(err.to_string().contains("another key"), "{err}");
     store

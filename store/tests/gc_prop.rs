@@ -183,13 +183,14 @@ impl Model {
         seen
     }
 
-    /// The objects of the reachable versions: records, field trees and bricks.
+    /// The backend objects of the reachable versions: field trees and bricks (the
+    /// version records themselves live in the index).
     fn reachable_objects(&self, store: &Store) -> BTreeSet<ObjectId> {
         let mut out = BTreeSet::new();
         for id in self.reachable() {
             let field = self.versions[&id].1;
             let tree = store.objects().get_record(&field).unwrap();
-            out.extend([id, field]);
+            out.insert(field);
             out.extend(bricks::brick_ids(&tree).unwrap());
         }
         out
@@ -256,6 +257,11 @@ fn check_gc(ops: &[Op]) {
     assert_eq!(report.freed, dry.freed);
     assert_eq!(report.versions_dropped, dry.versions_dropped);
     assert_eq!(listed(&store), keep, "exactly the reachable objects remain");
+    let versions_after: BTreeSet<ObjectId> = store.version_ids(SLUG).unwrap().into_iter().collect();
+    assert_eq!(
+        versions_after, reachable,
+        "exactly the reachable versions remain"
+    );
     assert!(
         model
             .orphans

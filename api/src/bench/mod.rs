@@ -2,6 +2,7 @@
 //! it was compared with in the same run, as medians and ratios (these machines are
 //! noisy).
 
+mod history;
 mod store;
 
 use std::time::Duration;

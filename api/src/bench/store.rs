@@ -8,24 +8,20 @@ use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
 
-use anyhow::Context;
+use rand::SeedableRng;
 use rand::rngs::StdRng;
-use rand::{Rng, SeedableRng};
 use serde_json::json;
-use twinvault_schema::record::{
-    AssetKind, Defect, DefectClass, DefectSet, FieldConfig, Measurement, TwinVersion,
-};
-use twinvault_schema::time::{date_to_unix, parse_date};
+use twinvault_schema::record::{AssetKind, FieldConfig, TwinVersion};
 use twinvault_store::backend::LocalBackend;
 use twinvault_store::bricks::write_grid;
-use twinvault_store::{NewVersion, Objects, RefKind, Store};
+use twinvault_store::{NewVersion, Objects, Store};
 
+use super::history::{History, commit_latency, interleaved_queries};
 use super::{median, progress_bar, quantile_ms};
 use crate::demo_data::{deck_field, smooth_noise};
 use crate::output::Output;
 
 const ASSET: &str = "bench-bridge";
-const DAY: i64 = 86_400;
 
 struct Sizes {
     live_tracks: u64,
@@ -65,8 +61,17 @@ pub(super) fn run(quick: bool, dir: Option<&Path>, out: Output) -> anyhow::Resul
     let root = scratch.path();
 
     let write = write_ratio(&root.join("write"), sizes.write_objects)?;
-    let one_year = history_queries(&root.join("history-1y"), 1, &sizes, false)?;
-    let thirty = history_queries(&root.join("history-30y"), 30, &sizes, true)?;
+    let one_year = History::build(&root.join("history-1y"), 1, sizes.live_tracks)?;
+    let thirty = History::build(&root.join("history-30y"), 30, sizes.live_tracks)?;
+    let queries = interleaved_queries(&[&one_year, &thirty], sizes.query_samples)?;
+    let (q1, q30) = (&queries[0], &queries[1]);
+    let commits = commit_latency(&thirty, sizes.commit_samples)?;
+    let p99 = |d: &[std::time::Duration]| quantile_ms(d, 0.99);
+    let mut epoch_ms: Vec<f64> = thirty
+        .epoch_commits
+        .iter()
+        .map(|d| d.as_secs_f64() * 1e3)
+        .collect();
     let local = local_update(&root.join("local"))?;
     let exe = std::env::current_exe()?;
     let bar = progress_bar(sizes.crash_rounds as u64, "crash rounds (SIGKILL)");
@@ -75,22 +80,25 @@ pub(super) fn run(quick: bool, dir: Option<&Path>, out: Output) -> anyhow::Resul
     })?;
     bar.finish_and_clear();
 
-    let track_growth = thirty.track_p99_ms / one_year.track_p99_ms;
-    let as_of_growth = thirty.as_of_p99_ms / one_year.as_of_p99_ms;
+    let track_growth = p99(&q30.track_history) / p99(&q1.track_history);
+    let as_of_growth = p99(&q30.as_of) / p99(&q1.as_of);
     let report = json!({
         "write_ratio_vs_raw": write.ratio,
         "write_raw_mb_s": write.raw_mb_s,
         "write_objects_mb_s": write.objects_mb_s,
         "write_object_bytes": 65_536,
         "write_compression_ratio": write.compression,
-        "commit_p99_ms": thirty.commit_p99_ms,
-        "commit_median_ms": thirty.commit_median_ms,
-        "commit_with_bricks_p99_ms": thirty.commit_with_bricks_p99_ms,
-        "epoch_defects_commit_median_ms": thirty.epoch_commit_median_ms,
-        "track_history_p99_ms": thirty.track_p99_ms,
-        "track_history_p99_ms_1y": one_year.track_p99_ms,
-        "as_of_p99_ms": thirty.as_of_p99_ms,
-        "as_of_p99_ms_1y": one_year.as_of_p99_ms,
+        "commit_p99_ms": p99(&commits.commit),
+        "commit_median_ms": quantile_ms(&commits.commit, 0.5),
+        "commit_with_bricks_p99_ms": p99(&commits.with_bricks),
+        "commit_with_bricks_median_ms": quantile_ms(&commits.with_bricks, 0.5),
+        "epoch_defects_commit_median_ms": median(&mut epoch_ms),
+        "track_history_p99_ms": p99(&q30.track_history),
+        "track_history_median_ms": quantile_ms(&q30.track_history, 0.5),
+        "track_history_p99_ms_1y": p99(&q1.track_history),
+        "as_of_p99_ms": p99(&q30.as_of),
+        "as_of_median_ms": quantile_ms(&q30.as_of, 0.5),
+        "as_of_p99_ms_1y": p99(&q1.as_of),
         "history_growth_ratio": track_growth.max(as_of_growth),
         "track_history_growth_ratio": track_growth,
         "as_of_growth_ratio": as_of_growth,
@@ -98,8 +106,8 @@ pub(super) fn run(quick: bool, dir: Option<&Path>, out: Output) -> anyhow::Resul
             "years": 30,
             "epochs": thirty.epochs,
             "live_tracks_per_epoch": sizes.live_tracks,
-            "tracks_total": thirty.tracks_total,
-            "measurements": thirty.measurements,
+            "tracks_total": thirty.tracks_total(),
+            "measurements": thirty.epochs as u64 * thirty.live,
             "build_s": thirty.build_s,
             "query_samples": sizes.query_samples,
             "commit_samples": sizes.commit_samples,
@@ -195,184 +203,6 @@ fn write_ratio(dir: &Path, count: usize) -> anyhow::Result<WriteResult> {
     })
 }
 
-struct HistoryResult {
-    epochs: usize,
-    tracks_total: u64,
-    measurements: u64,
-    build_s: f64,
-    epoch_commit_median_ms: f64,
-    track_p99_ms: f64,
-    as_of_p99_ms: f64,
-    commit_p99_ms: f64,
-    commit_median_ms: f64,
-    commit_with_bricks_p99_ms: f64,
-}
-
-fn measurement(track: u64, age: u64, date: &str) -> Measurement {
-    Measurement {
-        track_id: track,
-        epoch_date: date.to_string(),
-        length_mm: 100.0 + 12.5 * age as f64 + (track % 97) as f64,
-        max_width_mm: 0.1 + 0.05 * age as f64,
-        mean_width_mm: 0.08 + 0.03 * age as f64,
-        condition_state: 1 + (age as u32 / 2).min(3),
-        ..Default::default()
-    }
-}
-
-/// The first epoch that observes track `t` when epoch `e` observes tracks
-/// `e·stride .. e·stride + live`.
-fn birth_epoch(t: u64, live: u64, stride: u64) -> u64 {
-    if t < live { 0 } else { (t - live) / stride + 1 }
-}
-
-/// `years` × 4 epochs; each epoch observes `live_tracks` defects, each defect lives
-/// four epochs, so the tracks queried have the same length on 1 and 30 years and
-/// only the unrelated history grows.
-fn history_queries(
-    dir: &Path,
-    years: usize,
-    sizes: &Sizes,
-    with_commits: bool,
-) -> anyhow::Result<HistoryResult> {
-    let store = Store::init(dir)?;
-    store.create_asset(ASSET, AssetKind::Bridge, "benchmark bridge", "bench")?;
-    let live = sizes.live_tracks;
-    let stride = live / 4;
-    let epochs = years * 4;
-    let base = date_to_unix(parse_date("2027-01-01")?);
-    let (field, _) = write_grid(
-        store.objects(),
-        &deck_field(32, 1),
-        8,
-        FieldConfig::default(),
-    )?;
-    let bar = progress_bar(epochs as u64, &format!("{years}-year history"));
-    let start = Instant::now();
-    let mut epoch_commits = Vec::new();
-    let mut parent = None;
-    for e in 0..epochs as u64 {
-        let valid_time = base + e as i64 * 91 * DAY;
-        let date = twinvault_schema::time::format_unix(valid_time)[..10].to_string();
-        let first = e * stride;
-        let defects = (first..first + live)
-            .map(|t| Defect {
-                track_id: t,
-                class: DefectClass::Crack as i32,
-                component_id: format!("girder-{}", t % 12),
-                measurement: Some(measurement(t, e - birth_epoch(t, live, stride), &date)),
-                ..Default::default()
-            })
-            .collect();
-        let t0 = Instant::now();
-        let committed = store.commit(NewVersion {
-            asset: ASSET,
-            version: TwinVersion {
-                parents: parent
-                    .iter()
-                    .map(twinvault_schema::ObjectId::to_ref)
-                    .collect(),
-                field: Some(field.to_ref()),
-                valid_time,
-                author: "bench".into(),
-                message: format!("epoch {date}"),
-                ..Default::default()
-            },
-            branch: Some("main"),
-            defects: Some(DefectSet {
-                epoch_date: date,
-                defects,
-            }),
-            actor: "bench",
-        })?;
-        epoch_commits.push(t0.elapsed());
-        parent = Some(committed.id);
-        bar.inc(1);
-    }
-    bar.finish_and_clear();
-    let build_s = start.elapsed().as_secs_f64();
-    let tracks_total = (epochs as u64 - 1) * stride + live;
-
-    let mut rng = StdRng::seed_from_u64(years as u64);
-    let full_lo = 3 * stride;
-    let full_hi = epochs as u64 * stride;
-    let mut track_times = Vec::with_capacity(sizes.query_samples);
-    let mut as_of_times = Vec::with_capacity(sizes.query_samples);
-    for _ in 0..sizes.query_samples {
-        let track = rng.gen_range(full_lo..full_hi);
-        let t0 = Instant::now();
-        let (_, measurements) = store.track_history(ASSET, track)?;
-        track_times.push(t0.elapsed());
-        anyhow::ensure!(
-            measurements.len() == 4,
-            "track {track} has {} measurements",
-            measurements.len()
-        );
-        let when = base + rng.gen_range(0..epochs as i64 * 91 * DAY);
-        let t0 = Instant::now();
-        let found = store.as_of(ASSET, when)?;
-        as_of_times.push(t0.elapsed());
-        anyhow::ensure!(
-            found.is_some_and(|(_, v)| v.valid_time <= when),
-            "as_of({when}) wrong"
-        );
-    }
-
-    let (mut commit_times, mut with_bricks) = (Vec::new(), Vec::new());
-    if with_commits {
-        let mut grid = deck_field(32, 2);
-        let bar = progress_bar(sizes.commit_samples as u64, "version commits");
-        for i in 0..sizes.commit_samples {
-            let t0 = Instant::now();
-            grid.voxel_mut(
-                rng.gen_range(0..32),
-                rng.gen_range(0..32),
-                rng.gen_range(0..32),
-            )[0] += 1.0;
-            let (tree, _) = write_grid(store.objects(), &grid, 8, FieldConfig::default())?;
-            let t1 = Instant::now();
-            let head = store
-                .get_ref(ASSET, RefKind::Branch, "main")?
-                .context("main")?;
-            let committed = store.commit(NewVersion {
-                asset: ASSET,
-                version: TwinVersion {
-                    parents: vec![head.to_ref()],
-                    field: Some(tree.to_ref()),
-                    valid_time: base + (epochs as i64 * 91 + i as i64) * DAY,
-                    author: "bench".into(),
-                    message: format!("local update {i}"),
-                    ..Default::default()
-                },
-                branch: Some("main"),
-                defects: None,
-                actor: "bench",
-            })?;
-            commit_times.push(t1.elapsed());
-            with_bricks.push(t0.elapsed());
-            anyhow::ensure!(committed.created, "commit {i} was not new");
-            bar.inc(1);
-        }
-        bar.finish_and_clear();
-    }
-    let mut epoch_ms: Vec<f64> = epoch_commits
-        .iter()
-        .map(|d| d.as_secs_f64() * 1e3)
-        .collect();
-    Ok(HistoryResult {
-        epochs,
-        tracks_total,
-        measurements: epochs as u64 * live,
-        build_s,
-        epoch_commit_median_ms: median(&mut epoch_ms),
-        track_p99_ms: quantile_ms(&track_times, 0.99),
-        as_of_p99_ms: quantile_ms(&as_of_times, 0.99),
-        commit_p99_ms: quantile_ms(&commit_times, 0.99),
-        commit_median_ms: quantile_ms(&commit_times, 0.5),
-        commit_with_bricks_p99_ms: quantile_ms(&with_bricks, 0.99),
-    })
-}
-
 struct LocalUpdate {
     fraction: f64,
     changed: usize,
@@ -429,7 +259,7 @@ fn local_update(dir: &Path) -> anyhow::Result<LocalUpdate> {
         version: TwinVersion {
             parents: vec![base.id.to_ref()],
             field: Some(tree.to_ref()),
-            valid_time: DAY,
+            valid_time: 86_400,
             author: "bench".into(),
             ..Default::default()
         },

@@ -1,10 +1,11 @@
-//! The default backend: one file per object under `objects/ab/cdef…`.
+//! The default backend: one file per object, `objects/<64 hex digits>`.
 //!
-//! A write goes to a temporary file in `objects/tmp/`, is fsynced, renamed into
-//! place, and the destination directories are fsynced once per batch, so an object
-//! is either absent or whole after a crash.
+//! A write goes to a temporary file in `objects/tmp/`, is fsynced and renamed into
+//! place; the folder is fsynced once per batch, so an object is either absent or
+//! whole after a crash. The folder is flat on purpose: with fan-out folders a batch
+//! of k objects needs up to k folder syncs, which costs more than the writes
+//! (ext4 and XFS index large folders, so lookups stay fast).
 
-use std::collections::BTreeSet;
 use std::fs::{self, File, OpenOptions};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -37,8 +38,7 @@ impl LocalBackend {
     }
 
     fn path_of(&self, id: &ObjectId) -> PathBuf {
-        let hex = id.to_hex();
-        self.root.join(&hex[..2]).join(&hex[2..])
+        self.root.join(id.to_hex())
     }
 
     fn write_temp(&self, id: &ObjectId, stored: &[u8]) -> Result<PathBuf> {
@@ -66,25 +66,18 @@ fn sync_dir(dir: &Path) -> Result<()> {
 
 impl ObjectBackend for LocalBackend {
     fn put_many(&self, objects: &[(ObjectId, &[u8])]) -> Result<usize> {
-        let mut dirs = BTreeSet::new();
         let mut written = 0;
         for (id, stored) in objects {
             let dest = self.path_of(id);
             if dest.exists() {
                 continue;
             }
-            let dir = dest.parent().unwrap_or(&self.root).to_path_buf();
-            if !dir.exists() {
-                fs::create_dir_all(&dir).map_err(|e| StoreError::io(&dir, e))?;
-                dirs.insert(self.root.clone());
-            }
             let tmp = self.write_temp(id, stored)?;
             fs::rename(&tmp, &dest).map_err(|e| StoreError::io(&dest, e))?;
-            dirs.insert(dir);
             written += 1;
         }
-        for dir in &dirs {
-            sync_dir(dir)?;
+        if written > 0 {
+            sync_dir(&self.root)?;
         }
         Ok(written)
     }
@@ -128,18 +121,9 @@ impl ObjectBackend for LocalBackend {
         let entries = fs::read_dir(&self.root).map_err(|e| StoreError::io(&self.root, e))?;
         for entry in entries {
             let entry = entry.map_err(|e| StoreError::io(&self.root, e))?;
-            let prefix = entry.file_name().to_string_lossy().into_owned();
-            if prefix.len() != 2 || !entry.path().is_dir() {
-                continue;
-            }
-            let dir = entry.path();
-            for file in fs::read_dir(&dir).map_err(|e| StoreError::io(&dir, e))? {
-                let file = file.map_err(|e| StoreError::io(&dir, e))?;
-                let name = format!("{prefix}{}", file.file_name().to_string_lossy());
-                // Anything else in the folder is not ours to interpret.
-                if let Ok(id) = name.parse::<ObjectId>() {
-                    ids.push(id);
-                }
+            // Anything else in the folder (`tmp/`) is not an object.
+            if let Ok(id) = entry.file_name().to_string_lossy().parse::<ObjectId>() {
+                ids.push(id);
             }
         }
         Ok(ids)
