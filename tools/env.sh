@@ -1,0 +1,5 @@
+# Sourced by the project's scripts: one shared target folder for every build, so
+# a second run (or CI on the same machine) reuses the first one's work.
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/twinvault-target}"
+export CARGO_TERM_COLOR="${CARGO_TERM_COLOR:-never}"
+mkdir -p "$CARGO_TARGET_DIR"

@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# Installs what a fresh machine lacks to build and test twinvault. Idempotent:
+# every step checks first and does nothing when its tool is already there.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+source tools/env.sh
+
+need() { command -v "$1" >/dev/null 2>&1; }
+
+if ! need cargo; then
+  echo "setup: cargo is missing; twinvault needs the Rust toolchain (rust-version in Cargo.toml)" >&2
+  exit 1
+fi
+# rustfmt and clippy ship as rustup components; add them only when absent.
+for component in rustfmt clippy; do
+  if ! cargo "${component/rustfmt/fmt}" --version >/dev/null 2>&1; then
+    rustup component add "$component"
+  fi
+done
+# protoc comes vendored (protoc-bin-vendored) for the project's own protos; a
+# system protoc is used when present. Nothing else is needed yet: sled, zstd and
+# the object store are pure crates.
+echo "setup: ok (target folder $CARGO_TARGET_DIR)"
