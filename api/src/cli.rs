@@ -209,5 +209,11 @@ pub enum BenchCommand {
         /// Scratch folder (default: a temporary one).
         #[arg(long)]
         dir: Option<PathBuf>,
+        /// Defects observed per epoch (default 10 000; 1 000 with --quick).
+        #[arg(long)]
+        tracks: Option<u64>,
+        /// SIGKILL rounds of the crash test (default 200; 20 with --quick).
+        #[arg(long)]
+        crash_rounds: Option<usize>,
     },
 }

@@ -16,7 +16,7 @@ use twinvault_store::bricks::write_grid;
 use twinvault_store::tiles::write_mesh;
 use twinvault_store::{FsckReport, NewVersion, RefKind, Store, VersionDiff};
 
-use crate::demo_data::{carve_spall, deck_field, deck_mesh, dent_mesh};
+use crate::demo_data::{carve_spall, deck_field, dent_mesh};
 
 pub const ASSET: &str = "demo-bridge";
 const ACTOR: &str = "concessionaire";
@@ -156,7 +156,7 @@ pub fn build(store: &Store) -> anyhow::Result<DemoSummary> {
     store.update_asset(&asset, ACTOR)?;
 
     let mut grid = deck_field(64, 1);
-    let mut mesh = deck_mesh(32, 3.2, 2.15);
+    let mut mesh = Mesh::plane(32, 3.2, 2.15);
     let mut parent: Option<ObjectId> = None;
     let mut versions = Vec::new();
     for step in &STEPS {

@@ -80,26 +80,6 @@ pub fn carve_spall(grid: &mut Grid, centre: [usize; 3], radius: usize) {
     }
 }
 
-/// A flat deck surface of `n` × `n` quads spanning `size` metres at height `z`.
-pub fn deck_mesh(n: usize, size: f32, z: f32) -> Mesh {
-    let mut mesh = Mesh::default();
-    let step = size / n as f32;
-    for y in 0..=n {
-        for x in 0..=n {
-            mesh.positions.push([x as f32 * step, y as f32 * step, z]);
-            mesh.normals.push([0.0, 0.0, 1.0]);
-        }
-    }
-    let v = |x: usize, y: usize| (y * (n + 1) + x) as u32;
-    for y in 0..n {
-        for x in 0..n {
-            mesh.triangles.push([v(x, y), v(x + 1, y), v(x + 1, y + 1)]);
-            mesh.triangles.push([v(x, y), v(x + 1, y + 1), v(x, y + 1)]);
-        }
-    }
-    mesh
-}
-
 /// Pushes the surface down by up to `depth` metres within `radius` of `centre`.
 pub fn dent_mesh(mesh: &mut Mesh, centre: [f32; 2], radius: f32, depth: f32) {
     for p in &mut mesh.positions {
@@ -128,7 +108,7 @@ mod tests {
             .filter(|(a, b)| a != b)
             .count();
         assert_eq!(changed, 33 * 4, "a radius-2 ball holds 33 voxels");
-        let mut mesh = deck_mesh(4, 4.0, 1.0);
+        let mut mesh = Mesh::plane(4, 4.0, 1.0);
         dent_mesh(&mut mesh, [2.0, 2.0], 1.1, 0.1);
         assert!((mesh.positions[12][2] - 0.9).abs() < 1e-6);
         assert_eq!(mesh.positions[0][2], 1.0);

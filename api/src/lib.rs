@@ -8,6 +8,9 @@
 //! twinvault_api::run(cli).unwrap();
 //! ```
 
+// `bench store` reports its figures in one flat `json!` object.
+#![recursion_limit = "256"]
+
 pub mod bench;
 pub mod cli;
 mod commands;

@@ -62,6 +62,27 @@ pub struct Mesh {
 }
 
 impl Mesh {
+    /// A flat square of `n` × `n` quads (two triangles each) spanning `size`
+    /// metres from the origin at height `z`, normals up: a deck surface, a test plate.
+    pub fn plane(n: usize, size: f32, z: f32) -> Self {
+        let mut mesh = Mesh::default();
+        let step = size / n.max(1) as f32;
+        for y in 0..=n {
+            for x in 0..=n {
+                mesh.positions.push([x as f32 * step, y as f32 * step, z]);
+                mesh.normals.push([0.0, 0.0, 1.0]);
+            }
+        }
+        let v = |x: usize, y: usize| (y * (n + 1) + x) as u32;
+        for y in 0..n {
+            for x in 0..n {
+                mesh.triangles.push([v(x, y), v(x + 1, y), v(x + 1, y + 1)]);
+                mesh.triangles.push([v(x, y), v(x + 1, y + 1), v(x, y + 1)]);
+            }
+        }
+        mesh
+    }
+
     /// The triangles as vertex coordinates, sorted: equal for meshes that hold the same
     /// surface whatever their vertex order or sharing.
     pub fn canonical_triangles(&self) -> Vec<[[u32; 3]; 3]> {

@@ -20,6 +20,7 @@ pub mod arrow;
 mod envelope;
 mod error;
 mod grid;
+pub mod labels;
 mod object_id;
 pub mod time;
 

@@ -13,6 +13,7 @@ use twinvault_schema::record::{DefectSet, Signature, TwinVersion};
 use twinvault_schema::{ObjectId, decode_record, encode_record};
 
 use crate::audit::{AuditNote, append_audit};
+use crate::error::Unabortable;
 use crate::keys::{RefKind, VersionEntry, ref_key, timeline_key, track_key};
 use crate::store::now;
 use crate::tracks::{observations, observe};
@@ -272,18 +273,15 @@ impl Store {
         };
         let bytes = prost::Message::encode_to_vec(&signature);
         let t = &self.trees;
-        [t.signatures.clone(), t.meta.clone(), t.audit.clone()]
-            .transaction(|tx| {
+        [t.signatures.clone(), t.meta.clone(), t.audit.clone()].transaction(
+            |tx| -> Unabortable {
                 tx[0].insert(id.as_bytes().as_slice(), bytes.as_slice())?;
                 let mut note = AuditNote::new(party, "version.sign", &id.to_hex(), "");
                 note.signature = Some(signature.clone());
                 append_audit(&tx[1], &tx[2], note)?;
                 Ok(())
-            })
-            .map_err(|e: TransactionError<()>| match e {
-                TransactionError::Storage(e) => StoreError::from(e),
-                TransactionError::Abort(()) => StoreError::invalid("signature", "aborted"),
-            })?;
+            },
+        )?;
         self.flush()?;
         Ok(signature)
     }

@@ -103,4 +103,18 @@ impl StoreError {
     }
 }
 
+/// Transactions that never abort fail only in storage.
+impl From<sled::transaction::TransactionError<std::convert::Infallible>> for StoreError {
+    fn from(e: sled::transaction::TransactionError<std::convert::Infallible>) -> Self {
+        match e {
+            sled::transaction::TransactionError::Storage(e) => e.into(),
+            sled::transaction::TransactionError::Abort(never) => match never {},
+        }
+    }
+}
+
+/// The result of a transaction closure that never aborts.
+pub(crate) type Unabortable =
+    sled::transaction::ConflictableTransactionResult<(), std::convert::Infallible>;
+
 pub type Result<T, E = StoreError> = std::result::Result<T, E>;

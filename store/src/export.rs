@@ -16,9 +16,9 @@ use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::properties::WriterProperties;
 use twinvault_schema::arrow as tables;
 use twinvault_schema::record::{
-    AuditEntry, DefectClass, DefectSet, DefectTrack, Epoch, Job, JobState, Signature, TwinVersion,
+    AuditEntry, DefectSet, DefectTrack, Epoch, Job, Signature, TwinVersion,
 };
-use twinvault_schema::{ObjectId, decode_record, time};
+use twinvault_schema::{ObjectId, decode_record, labels, time};
 
 use crate::keys::{ASSET_ID_LEN, VersionEntry};
 use crate::{Result, Store, StoreError};
@@ -42,16 +42,6 @@ fn days(date: &str) -> Result<i32> {
 
 fn hex_ref(r: Option<&twinvault_schema::record::ObjectRef>) -> Option<String> {
     r.map(|r| hex::encode(&r.hash))
-}
-
-fn class_name(class: i32) -> String {
-    DefectClass::try_from(class)
-        .map(|c| {
-            c.as_str_name()
-                .trim_start_matches("DEFECT_CLASS_")
-                .to_ascii_lowercase()
-        })
-        .unwrap_or_else(|_| format!("class-{class}"))
 }
 
 fn finish(table: &str, schema: SchemaRef, columns: Vec<ArrayRef>) -> Result<RecordBatch> {
@@ -214,7 +204,7 @@ impl Store {
                 version.append_value(vid.to_hex());
                 date.append_value(day);
                 track.append_value(d.track_id);
-                class.append_value(class_name(d.class));
+                class.append_value(labels::defect_class(d.class));
                 component.append_value(&d.component_id);
                 image.append_value(&d.source_image);
                 mask.append_option(hex_ref(d.mask.as_ref()));
@@ -293,11 +283,7 @@ impl Store {
         for kv in self.trees.jobs.iter() {
             let job: Job = decode_record(&kv?.1)?;
             let spec = job.spec.clone().unwrap_or_default();
-            let state = JobState::try_from(job.state).map_or("unknown".to_string(), |st| {
-                st.as_str_name()
-                    .trim_start_matches("JOB_STATE_")
-                    .to_ascii_lowercase()
-            });
+            let state = labels::job_state(job.state);
             s[0].append_value(hex::encode(&job.id));
             s[1].append_value(self.slug_or_hex(&job.asset_id));
             s[2].append_value(&spec.kind);

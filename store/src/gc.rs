@@ -11,6 +11,7 @@ use sled::transaction::TransactionError;
 use twinvault_schema::ObjectId;
 
 use crate::audit::{AuditNote, append_audit};
+use crate::error::Unabortable;
 use crate::graph::Node;
 use crate::keys::VersionEntry;
 use crate::store::now;
@@ -131,8 +132,8 @@ impl Store {
         // Index first, objects after: no index entry ever names a deleted object.
         if !dropped.is_empty() {
             let t = &self.trees;
-            [t.versions.clone(), t.meta.clone(), t.audit.clone()]
-                .transaction(|tx| {
+            [t.versions.clone(), t.meta.clone(), t.audit.clone()].transaction(
+                |tx| -> Unabortable {
                     for id in &dropped {
                         tx[0].remove(id.as_bytes().as_slice())?;
                     }
@@ -143,11 +144,8 @@ impl Store {
                         AuditNote::new(actor, "gc", "store", &detail),
                     )?;
                     Ok(())
-                })
-                .map_err(|e: TransactionError<()>| match e {
-                    TransactionError::Storage(e) => StoreError::from(e),
-                    TransactionError::Abort(()) => StoreError::invalid("gc", "aborted"),
-                })?;
+                },
+            )?;
             self.flush()?;
         }
         for id in &doomed {

@@ -41,7 +41,7 @@ impl Trees {
         let db = sled::Config::new()
             .path(path)
             .mode(sled::Mode::LowSpace)
-            .cache_capacity(256 << 20)
+            .cache_capacity(index_cache_bytes())
             // Every write path flushes itself before returning; a background
             // flusher would only add fsyncs that collide with theirs.
             .flush_every_ms(None)
@@ -77,6 +77,17 @@ pub struct Store {
 struct Marker {
     format: u32,
     created_at: i64,
+}
+
+/// sled's page cache. History queries stay flat only while the hot part of the
+/// index is cached; `TWINVAULT_INDEX_CACHE_MB` sets it (default 1024, an upper
+/// bound: sled holds only what it has read).
+fn index_cache_bytes() -> u64 {
+    let mb = std::env::var("TWINVAULT_INDEX_CACHE_MB")
+        .ok()
+        .and_then(|v| v.parse::<u64>().ok())
+        .unwrap_or(1024);
+    mb << 20
 }
 
 pub(crate) fn now() -> i64 {

@@ -178,30 +178,11 @@ mod tests {
     use super::*;
     use crate::backend::LocalBackend;
 
-    /// A flat grid of quads on z = 0 spanning `n` × `n` metres.
-    fn plate(n: usize) -> Mesh {
-        let mut mesh = Mesh::default();
-        for y in 0..=n {
-            for x in 0..=n {
-                mesh.positions.push([x as f32, y as f32, 0.0]);
-                mesh.normals.push([0.0, 0.0, 1.0]);
-            }
-        }
-        let v = |x: usize, y: usize| (y * (n + 1) + x) as u32;
-        for y in 0..n {
-            for x in 0..n {
-                mesh.triangles.push([v(x, y), v(x + 1, y), v(x + 1, y + 1)]);
-                mesh.triangles.push([v(x, y), v(x + 1, y + 1), v(x, y + 1)]);
-            }
-        }
-        mesh
-    }
-
     #[test]
     fn tiles_round_trip_and_local_edits_touch_local_tiles() {
         let dir = tempfile::tempdir().unwrap();
         let objects = Objects::new(Arc::new(LocalBackend::open(dir.path()).unwrap()));
-        let mesh = plate(8);
+        let mesh = Mesh::plane(8, 8.0, 0.0);
         let (id, tree) = write_mesh(&objects, &mesh, 2.0).unwrap();
         assert_eq!(tree.tiles.len(), 16);
         let back = read_mesh(&objects, &id).unwrap();
@@ -220,7 +201,7 @@ mod tests {
     fn bad_indices_are_refused() {
         let dir = tempfile::tempdir().unwrap();
         let objects = Objects::new(Arc::new(LocalBackend::open(dir.path()).unwrap()));
-        let mut mesh = plate(1);
+        let mut mesh = Mesh::plane(1, 1.0, 0.0);
         mesh.triangles.push([0, 1, 99]);
         let err = write_mesh(&objects, &mesh, 1.0).unwrap_err().to_string();
         assert!(

@@ -156,10 +156,35 @@ pub(super) struct QueryTimes {
 }
 
 /// `samples` of each query on each history, round-robin after a warm-up.
+/// When to empty the CPU caches before a query.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub(super) enum Caches {
+    /// As a busy server sees it: whatever earlier queries left in them.
+    Warm,
+    /// Streamed full of unrelated bytes first, so neither store has its index in
+    /// the CPU caches and only the work a query does is compared.
+    Cold,
+}
+
+/// Bytes streamed to push the index out of the CPU caches (several times any L3).
+const EVICT_BYTES: usize = 64 << 20;
+
+fn evict_cpu_caches(buffer: &[u8]) -> u8 {
+    // Reads only: dirty lines written back during the query would time the bus.
+    buffer.iter().step_by(64).fold(0, |a, b| a ^ b)
+}
+
 pub(super) fn interleaved_queries(
     histories: &[&History],
     samples: usize,
+    caches: Caches,
 ) -> anyhow::Result<Vec<QueryTimes>> {
+    // Filled, not zeroed: zero pages may all map to one physical page.
+    let buffer: Vec<u8> = match caches {
+        Caches::Cold => (0..EVICT_BYTES).map(|i| i as u8).collect(),
+        Caches::Warm => Vec::new(),
+    };
+    let mut sink = 0u8;
     let mut rngs: Vec<StdRng> = (0..histories.len())
         .map(|i| StdRng::seed_from_u64(i as u64))
         .collect();
@@ -172,10 +197,17 @@ pub(super) fn interleaved_queries(
     let mut times: Vec<QueryTimes> = histories.iter().map(|_| QueryTimes::default()).collect();
     for _ in 0..samples {
         for ((h, rng), t) in histories.iter().zip(&mut rngs).zip(&mut times) {
+            if caches == Caches::Cold {
+                sink ^= evict_cpu_caches(&buffer);
+            }
             t.track_history.push(h.time_track_history(rng)?);
+            if caches == Caches::Cold {
+                sink ^= evict_cpu_caches(&buffer);
+            }
             t.as_of.push(h.time_as_of(rng)?);
         }
     }
+    std::hint::black_box(sink);
     Ok(times)
 }
 

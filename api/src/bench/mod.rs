@@ -12,7 +12,12 @@ use crate::output::Output;
 
 pub fn run(cmd: &BenchCommand, out: Output) -> anyhow::Result<()> {
     match cmd {
-        BenchCommand::Store { quick, dir } => store::run(*quick, dir.as_deref(), out),
+        BenchCommand::Store {
+            quick,
+            dir,
+            tracks,
+            crash_rounds,
+        } => store::run(*quick, dir.as_deref(), *tracks, *crash_rounds, out),
     }
 }
 

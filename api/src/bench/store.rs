@@ -16,7 +16,7 @@ use twinvault_store::backend::LocalBackend;
 use twinvault_store::bricks::write_grid;
 use twinvault_store::{NewVersion, Objects, Store};
 
-use super::history::{History, commit_latency, interleaved_queries};
+use super::history::{Caches, History, commit_latency, interleaved_queries};
 use super::{median, progress_bar, quantile_ms};
 use crate::demo_data::{deck_field, smooth_noise};
 use crate::output::Output;
@@ -31,23 +31,34 @@ struct Sizes {
     query_samples: usize,
 }
 
-pub(super) fn run(quick: bool, dir: Option<&Path>, out: Output) -> anyhow::Result<()> {
+pub(super) fn run(
+    quick: bool,
+    dir: Option<&Path>,
+    tracks: Option<u64>,
+    crash_rounds: Option<usize>,
+    out: Output,
+) -> anyhow::Result<()> {
     let sizes = if quick {
         Sizes {
             live_tracks: 1000,
             crash_rounds: 20,
             write_objects: 64,
-            commit_samples: 50,
-            query_samples: 500,
+            commit_samples: 100,
+            query_samples: 2000,
         }
     } else {
         Sizes {
             live_tracks: 10_000,
             crash_rounds: 200,
             write_objects: 256,
-            commit_samples: 200,
-            query_samples: 2000,
+            commit_samples: 500,
+            query_samples: 10_000,
         }
+    };
+    let sizes = Sizes {
+        live_tracks: tracks.unwrap_or(sizes.live_tracks),
+        crash_rounds: crash_rounds.unwrap_or(sizes.crash_rounds),
+        ..sizes
     };
     let scratch = tempfile::Builder::new()
         .prefix("twinvault-bench-")
@@ -63,8 +74,14 @@ pub(super) fn run(quick: bool, dir: Option<&Path>, out: Output) -> anyhow::Resul
     let write = write_ratio(&root.join("write"), sizes.write_objects)?;
     let one_year = History::build(&root.join("history-1y"), 1, sizes.live_tracks)?;
     let thirty = History::build(&root.join("history-30y"), 30, sizes.live_tracks)?;
-    let queries = interleaved_queries(&[&one_year, &thirty], sizes.query_samples)?;
+    let queries = interleaved_queries(&[&one_year, &thirty], sizes.query_samples, Caches::Warm)?;
     let (q1, q30) = (&queries[0], &queries[1]);
+    let cold = interleaved_queries(
+        &[&one_year, &thirty],
+        sizes.query_samples / 10,
+        Caches::Cold,
+    )?;
+    let (c1, c30) = (&cold[0], &cold[1]);
     let commits = commit_latency(&thirty, sizes.commit_samples)?;
     let p99 = |d: &[std::time::Duration]| quantile_ms(d, 0.99);
     let mut epoch_ms: Vec<f64> = thirty
@@ -82,6 +99,8 @@ pub(super) fn run(quick: bool, dir: Option<&Path>, out: Output) -> anyhow::Resul
 
     let track_growth = p99(&q30.track_history) / p99(&q1.track_history);
     let as_of_growth = p99(&q30.as_of) / p99(&q1.as_of);
+    let cold_track_growth = p99(&c30.track_history) / p99(&c1.track_history);
+    let cold_as_of_growth = p99(&c30.as_of) / p99(&c1.as_of);
     let report = json!({
         "write_ratio_vs_raw": write.ratio,
         "write_raw_mb_s": write.raw_mb_s,
@@ -102,6 +121,11 @@ pub(super) fn run(quick: bool, dir: Option<&Path>, out: Output) -> anyhow::Resul
         "history_growth_ratio": track_growth.max(as_of_growth),
         "track_history_growth_ratio": track_growth,
         "as_of_growth_ratio": as_of_growth,
+        "history_growth_ratio_cold_caches": cold_track_growth.max(cold_as_of_growth),
+        "track_history_p99_ms_cold_caches": p99(&c30.track_history),
+        "track_history_p99_ms_1y_cold_caches": p99(&c1.track_history),
+        "as_of_p99_ms_cold_caches": p99(&c30.as_of),
+        "as_of_p99_ms_1y_cold_caches": p99(&c1.as_of),
         "history": {
             "years": 30,
             "epochs": thirty.epochs,

@@ -20,21 +20,11 @@ struct AssetView {
     refs: Vec<twinvault_store::RefEntry>,
 }
 
-pub(crate) fn kind_name(kind: i32) -> String {
-    AssetKind::try_from(kind)
-        .map(|k| {
-            k.as_str_name()
-                .trim_start_matches("ASSET_KIND_")
-                .to_ascii_lowercase()
-        })
-        .unwrap_or_else(|_| format!("kind-{kind}"))
-}
-
 fn view(store: &Store, asset: &Asset) -> anyhow::Result<AssetView> {
     Ok(AssetView {
         slug: asset.slug.clone(),
         id: hex::encode(&asset.id),
-        kind: kind_name(asset.kind),
+        kind: twinvault_schema::labels::asset_kind(asset.kind),
         name: asset.name.clone(),
         created_at: format_unix(asset.created_at),
         components: asset.components.len(),

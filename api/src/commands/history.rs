@@ -2,7 +2,8 @@
 
 use serde::Serialize;
 use twinvault_schema::ObjectId;
-use twinvault_schema::record::{DefectClass, TwinVersion};
+use twinvault_schema::labels::defect_class;
+use twinvault_schema::record::TwinVersion;
 use twinvault_schema::time::{format_unix, parse_instant};
 use twinvault_store::{RefKind, Store};
 
@@ -179,16 +180,6 @@ pub(crate) fn tag(store: &Store, args: &TagArgs, actor: &str, out: Output) -> an
     )
 }
 
-fn class_name(class: i32) -> String {
-    DefectClass::try_from(class)
-        .map(|c| {
-            c.as_str_name()
-                .trim_start_matches("DEFECT_CLASS_")
-                .to_ascii_lowercase()
-        })
-        .unwrap_or_else(|_| format!("class-{class}"))
-}
-
 pub(crate) fn defects(store: &Store, args: &DefectsArgs, out: Output) -> anyhow::Result<()> {
     match args.track {
         Some(track) => {
@@ -203,13 +194,13 @@ pub(crate) fn defects(store: &Store, args: &DefectsArgs, out: Output) -> anyhow:
                 })
                 .collect();
             let value = serde_json::json!({
-                "track": track, "class": class_name(record.class), "component": record.component_id,
+                "track": track, "class": defect_class(record.class), "component": record.component_id,
                 "first_seen": record.first_seen, "last_seen": record.last_seen, "measurements": rows,
             });
             out.emit(&value, |_| {
                 let mut text = format!(
                     "track {track}: {} on {} ({} .. {})\n",
-                    class_name(record.class),
+                    defect_class(record.class),
                     record.component_id,
                     record.first_seen,
                     record.last_seen
@@ -228,7 +219,7 @@ pub(crate) fn defects(store: &Store, args: &DefectsArgs, out: Output) -> anyhow:
             let rows: Vec<serde_json::Value> = tracks
                 .iter()
                 .map(|t| {
-                    serde_json::json!({ "track": t.id, "class": class_name(t.class), "component": t.component_id,
+                    serde_json::json!({ "track": t.id, "class": defect_class(t.class), "component": t.component_id,
                         "first_seen": t.first_seen, "last_seen": t.last_seen })
                 })
                 .collect();
@@ -239,7 +230,7 @@ pub(crate) fn defects(store: &Store, args: &DefectsArgs, out: Output) -> anyhow:
                         format!(
                             "{:>8}  {:<14} {:<12} {} .. {}",
                             t.id,
-                            class_name(t.class),
+                            defect_class(t.class),
                             t.component_id,
                             t.first_seen,
                             t.last_seen

@@ -29,24 +29,6 @@ fn base_grid() -> Grid {
     g
 }
 
-/// A flat plate of `n` x `n` unit quads on z = 0.
-fn plate(n: usize) -> Mesh {
-    let mut mesh = Mesh::default();
-    for y in 0..=n {
-        for x in 0..=n {
-            mesh.positions.push([x as f32, y as f32, 0.0]);
-        }
-    }
-    let v = |x: usize, y: usize| (y * (n + 1) + x) as u32;
-    for y in 0..n {
-        for x in 0..n {
-            mesh.triangles.push([v(x, y), v(x + 1, y), v(x + 1, y + 1)]);
-            mesh.triangles.push([v(x, y), v(x + 1, y + 1), v(x, y + 1)]);
-        }
-    }
-    mesh
-}
-
 fn defect(track: u64, length_mm: f64, condition: u32, image: &str) -> Defect {
     Defect {
         track_id: track,
@@ -123,7 +105,7 @@ pub fn fixture() -> Fixture {
 
     let mut grid = base_grid();
     let (f1, _) = bricks::write_grid(objects, &grid, 8, cfg()).unwrap();
-    let mut mesh = plate(8);
+    let mut mesh = Mesh::plane(8, 8.0, 0.0);
     let (m1, _) = tiles::write_mesh(objects, &mesh, 2.0).unwrap();
     let d1 = set(
         "2027-04-01",
