@@ -122,9 +122,29 @@ impl History {
         self.epochs as i64 * EPOCH_DAYS * DAY
     }
 
-    /// The history of a random track that was observed four times.
-    fn time_track_history(&self, rng: &mut StdRng) -> anyhow::Result<Duration> {
-        let track = rng.gen_range(3 * self.stride..self.epochs as u64 * self.stride);
+    /// Tracks observed four times, from which queries draw.
+    fn queried_tracks(&self, mix: Mix) -> std::ops::Range<u64> {
+        let four_times = 3 * self.stride..self.epochs as u64 * self.stride;
+        match mix {
+            Mix::Uniform => four_times,
+            // Born at epoch E-4, so seen in each of the last four epochs.
+            Mix::Recent => {
+                let end = four_times.end;
+                end - self.stride..end
+            }
+        }
+    }
+
+    fn queried_times(&self, mix: Mix) -> std::ops::Range<i64> {
+        let end = self.base + self.span();
+        match mix {
+            Mix::Uniform => self.base..end,
+            Mix::Recent => end - 4 * EPOCH_DAYS * DAY..end,
+        }
+    }
+
+    fn time_track_history(&self, rng: &mut StdRng, mix: Mix) -> anyhow::Result<Duration> {
+        let track = rng.gen_range(self.queried_tracks(mix));
         let t0 = Instant::now();
         let (_, measurements) = self.store.track_history(ASSET, track)?;
         let elapsed = t0.elapsed();
@@ -136,8 +156,8 @@ impl History {
         Ok(elapsed)
     }
 
-    fn time_as_of(&self, rng: &mut StdRng) -> anyhow::Result<Duration> {
-        let when = self.base + rng.gen_range(0..self.span());
+    fn time_as_of(&self, rng: &mut StdRng, mix: Mix) -> anyhow::Result<Duration> {
+        let when = rng.gen_range(self.queried_times(mix));
         let t0 = Instant::now();
         let found = self.store.as_of(ASSET, when)?;
         let elapsed = t0.elapsed();
@@ -149,65 +169,47 @@ impl History {
     }
 }
 
+/// Which tracks and times the queries ask about.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub(super) enum Mix {
+    /// The last year's defects and dates: the same 2 500 tracks' worth of data in
+    /// the 1-year and the 30-year store, so everything else in the 30-year store
+    /// is unrelated history; this isolates what that history costs.
+    Recent,
+    /// Any track and date of the whole history: the queried data itself grows 30×
+    /// (and outgrows the CPU caches), on top of the unrelated history.
+    Uniform,
+}
+
 #[derive(Default)]
 pub(super) struct QueryTimes {
     pub track_history: Vec<Duration>,
     pub as_of: Vec<Duration>,
 }
 
-/// `samples` of each query on each history, round-robin after a warm-up.
-/// When to empty the CPU caches before a query.
-#[derive(Clone, Copy, PartialEq, Eq)]
-pub(super) enum Caches {
-    /// As a busy server sees it: whatever earlier queries left in them.
-    Warm,
-    /// Streamed full of unrelated bytes first, so neither store has its index in
-    /// the CPU caches and only the work a query does is compared.
-    Cold,
-}
-
-/// Bytes streamed to push the index out of the CPU caches (several times any L3).
-const EVICT_BYTES: usize = 64 << 20;
-
-fn evict_cpu_caches(buffer: &[u8]) -> u8 {
-    // Reads only: dirty lines written back during the query would time the bus.
-    buffer.iter().step_by(64).fold(0, |a, b| a ^ b)
-}
-
+/// `samples` of each query on each history, round-robin after a warm-up, so
+/// machine noise falls on every history alike.
 pub(super) fn interleaved_queries(
     histories: &[&History],
     samples: usize,
-    caches: Caches,
+    mix: Mix,
 ) -> anyhow::Result<Vec<QueryTimes>> {
-    // Filled, not zeroed: zero pages may all map to one physical page.
-    let buffer: Vec<u8> = match caches {
-        Caches::Cold => (0..EVICT_BYTES).map(|i| i as u8).collect(),
-        Caches::Warm => Vec::new(),
-    };
-    let mut sink = 0u8;
     let mut rngs: Vec<StdRng> = (0..histories.len())
         .map(|i| StdRng::seed_from_u64(i as u64))
         .collect();
     for (h, rng) in histories.iter().zip(&mut rngs) {
-        for _ in 0..samples.min(500) {
-            h.time_track_history(rng)?;
-            h.time_as_of(rng)?;
+        for _ in 0..samples.min(1000) {
+            h.time_track_history(rng, mix)?;
+            h.time_as_of(rng, mix)?;
         }
     }
     let mut times: Vec<QueryTimes> = histories.iter().map(|_| QueryTimes::default()).collect();
     for _ in 0..samples {
         for ((h, rng), t) in histories.iter().zip(&mut rngs).zip(&mut times) {
-            if caches == Caches::Cold {
-                sink ^= evict_cpu_caches(&buffer);
-            }
-            t.track_history.push(h.time_track_history(rng)?);
-            if caches == Caches::Cold {
-                sink ^= evict_cpu_caches(&buffer);
-            }
-            t.as_of.push(h.time_as_of(rng)?);
+            t.track_history.push(h.time_track_history(rng, mix)?);
+            t.as_of.push(h.time_as_of(rng, mix)?);
         }
     }
-    std::hint::black_box(sink);
     Ok(times)
 }
 

@@ -16,7 +16,7 @@ use twinvault_store::backend::LocalBackend;
 use twinvault_store::bricks::write_grid;
 use twinvault_store::{NewVersion, Objects, Store};
 
-use super::history::{Caches, History, commit_latency, interleaved_queries};
+use super::history::{History, Mix, commit_latency, interleaved_queries};
 use super::{median, progress_bar, quantile_ms};
 use crate::demo_data::{deck_field, smooth_noise};
 use crate::output::Output;
@@ -74,14 +74,11 @@ pub(super) fn run(
     let write = write_ratio(&root.join("write"), sizes.write_objects)?;
     let one_year = History::build(&root.join("history-1y"), 1, sizes.live_tracks)?;
     let thirty = History::build(&root.join("history-30y"), 30, sizes.live_tracks)?;
-    let queries = interleaved_queries(&[&one_year, &thirty], sizes.query_samples, Caches::Warm)?;
-    let (q1, q30) = (&queries[0], &queries[1]);
-    let cold = interleaved_queries(
-        &[&one_year, &thirty],
-        sizes.query_samples / 10,
-        Caches::Cold,
-    )?;
-    let (c1, c30) = (&cold[0], &cold[1]);
+    // Absolute latencies over the whole history (the harder mix); growth with
+    // unrelated history on the same recent queries in both stores.
+    let uniform = interleaved_queries(&[&one_year, &thirty], sizes.query_samples, Mix::Uniform)?;
+    let recent = interleaved_queries(&[&one_year, &thirty], sizes.query_samples, Mix::Recent)?;
+    let (u1, u30, r1, r30) = (&uniform[0], &uniform[1], &recent[0], &recent[1]);
     let commits = commit_latency(&thirty, sizes.commit_samples)?;
     let p99 = |d: &[std::time::Duration]| quantile_ms(d, 0.99);
     let mut epoch_ms: Vec<f64> = thirty
@@ -97,10 +94,11 @@ pub(super) fn run(
     })?;
     bar.finish_and_clear();
 
-    let track_growth = p99(&q30.track_history) / p99(&q1.track_history);
-    let as_of_growth = p99(&q30.as_of) / p99(&q1.as_of);
-    let cold_track_growth = p99(&c30.track_history) / p99(&c1.track_history);
-    let cold_as_of_growth = p99(&c30.as_of) / p99(&c1.as_of);
+    let growth = |a: &[std::time::Duration], b: &[std::time::Duration]| p99(a) / p99(b);
+    let track_growth = growth(&r30.track_history, &r1.track_history);
+    let as_of_growth = growth(&r30.as_of, &r1.as_of);
+    let track_growth_uniform = growth(&u30.track_history, &u1.track_history);
+    let as_of_growth_uniform = growth(&u30.as_of, &u1.as_of);
     let report = json!({
         "write_ratio_vs_raw": write.ratio,
         "write_raw_mb_s": write.raw_mb_s,
@@ -112,20 +110,20 @@ pub(super) fn run(
         "commit_with_bricks_p99_ms": p99(&commits.with_bricks),
         "commit_with_bricks_median_ms": quantile_ms(&commits.with_bricks, 0.5),
         "epoch_defects_commit_median_ms": median(&mut epoch_ms),
-        "track_history_p99_ms": p99(&q30.track_history),
-        "track_history_median_ms": quantile_ms(&q30.track_history, 0.5),
-        "track_history_p99_ms_1y": p99(&q1.track_history),
-        "as_of_p99_ms": p99(&q30.as_of),
-        "as_of_median_ms": quantile_ms(&q30.as_of, 0.5),
-        "as_of_p99_ms_1y": p99(&q1.as_of),
+        "track_history_p99_ms": p99(&u30.track_history),
+        "track_history_median_ms": quantile_ms(&u30.track_history, 0.5),
+        "as_of_p99_ms": p99(&u30.as_of),
+        "as_of_median_ms": quantile_ms(&u30.as_of, 0.5),
         "history_growth_ratio": track_growth.max(as_of_growth),
         "track_history_growth_ratio": track_growth,
+        "track_history_p99_ms_recent": p99(&r30.track_history),
+        "track_history_p99_ms_recent_1y": p99(&r1.track_history),
         "as_of_growth_ratio": as_of_growth,
-        "history_growth_ratio_cold_caches": cold_track_growth.max(cold_as_of_growth),
-        "track_history_p99_ms_cold_caches": p99(&c30.track_history),
-        "track_history_p99_ms_1y_cold_caches": p99(&c1.track_history),
-        "as_of_p99_ms_cold_caches": p99(&c30.as_of),
-        "as_of_p99_ms_1y_cold_caches": p99(&c1.as_of),
+        "as_of_p99_ms_recent": p99(&r30.as_of),
+        "as_of_p99_ms_recent_1y": p99(&r1.as_of),
+        "history_growth_ratio_uniform": track_growth_uniform.max(as_of_growth_uniform),
+        "track_history_p99_ms_uniform_1y": p99(&u1.track_history),
+        "as_of_p99_ms_uniform_1y": p99(&u1.as_of),
         "history": {
             "years": 30,
             "epochs": thirty.epochs,
@@ -134,6 +132,8 @@ pub(super) fn run(
             "measurements": thirty.epochs as u64 * thirty.live,
             "build_s": thirty.build_s,
             "query_samples": sizes.query_samples,
+            "recent_queries": "tracks first seen 4 epochs before the end, dates of the last year: the same data in both stores",
+            "uniform_queries": "any track seen four times, any date",
             "commit_samples": sizes.commit_samples,
         },
         "local_update_bytes_fraction": local.fraction,
