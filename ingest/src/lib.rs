@@ -1,12 +1,17 @@
-//! Readers and validators that bring inspection data into the store: images,
-//! `transforms.json`, COLMAP text models, glTF/GLB, PLY, LAS and knowledge documents.
+//! Readers and validators that bring inspection data into the store (images,
+//! `transforms.json`, COLMAP text models, glTF/GLB, PLY, LAS, knowledge documents),
+//! the writers that take it back out, and the project's synthetic scenes.
 //!
-//! The readers arrive with the ingest issue; this crate fixes their place in the
-//! dependency graph (schema, store) so later work does not move code between crates.
+//! Every reader validates what it reads and names the file, the field and the
+//! reason when it refuses something.
 //!
 //! ```
-//! assert!(twinvault_ingest::SUPPORTED_EPOCH_FORMATS.contains(&"transforms.json"));
+//! use twinvault_ingest::IngestError;
+//! let err = IngestError::invalid(std::path::Path::new("a.json"), "frames", "is empty");
+//! assert_eq!(err.to_string(), "a.json: frames: is empty");
 //! ```
 
-/// Camera-model formats an epoch folder may hold, as the CLI names them.
-pub const SUPPORTED_EPOCH_FORMATS: [&str; 2] = ["transforms.json", "colmap-text"];
+mod error;
+pub mod geometry;
+
+pub use error::{IngestError, Result};

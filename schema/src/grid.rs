@@ -102,3 +102,24 @@ impl Mesh {
         tris
     }
 }
+
+/// A point cloud in world coordinates (metres): survey scans, sparse SfM points,
+/// ground-truth surface samples.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PointCloud {
+    pub positions: Vec<[f64; 3]>,
+    /// Per-point normals; empty when the cloud has none.
+    pub normals: Vec<[f32; 3]>,
+    /// Per-point 8-bit RGB; empty when the cloud has none.
+    pub colors: Vec<[u8; 3]>,
+}
+
+impl PointCloud {
+    pub fn len(&self) -> usize {
+        self.positions.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.positions.is_empty()
+    }
+}

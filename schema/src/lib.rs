@@ -17,6 +17,7 @@
 //! ```
 
 pub mod arrow;
+pub mod camera;
 mod envelope;
 mod error;
 mod grid;
@@ -26,7 +27,7 @@ pub mod time;
 
 pub use envelope::{SCHEMA_VERSION, StoredRecord, decode_record, encode_record, peek_kind};
 pub use error::{Result, SchemaError};
-pub use grid::{Grid, Mesh};
+pub use grid::{Grid, Mesh, PointCloud};
 pub use object_id::ObjectId;
 
 /// Generated code, nested as the proto packages are so cross-package paths resolve.
