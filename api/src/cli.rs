@@ -41,6 +41,9 @@ pub enum Command {
     /// Register, list and show assets.
     #[command(subcommand)]
     Asset(AssetCommand),
+    /// Bring inspection data in: all or nothing, every file checked first.
+    #[command(subcommand)]
+    Ingest(IngestCommand),
     /// Versions of an asset, newest first.
     Log(LogArgs),
     /// One version (or the one current at a time).
@@ -95,6 +98,19 @@ pub enum AssetCommand {
     List,
     Show {
         name: String,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+pub enum IngestCommand {
+    /// An inspection epoch: a transforms.json file or folder, or a COLMAP text folder.
+    Epoch {
+        #[arg(long)]
+        asset: String,
+        /// The campaign's date, YYYY-MM-DD.
+        #[arg(long)]
+        date: String,
+        path: PathBuf,
     },
 }
 

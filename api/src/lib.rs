@@ -18,6 +18,7 @@ pub mod crash;
 pub mod demo;
 pub mod demo_data;
 mod output;
+pub mod progress;
 
 pub use commands::run;
 pub use output::Output;

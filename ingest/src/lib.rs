@@ -11,7 +11,11 @@
 //! assert_eq!(err.to_string(), "a.json: frames: is empty");
 //! ```
 
+pub mod cameras;
+pub mod epoch;
 mod error;
 pub mod geometry;
+pub mod images;
 
+pub use epoch::{EpochReport, ingest_epoch};
 pub use error::{IngestError, Result};

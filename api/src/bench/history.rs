@@ -16,8 +16,8 @@ use twinvault_schema::time::{date_to_unix, format_unix, parse_date};
 use twinvault_store::bricks::write_grid;
 use twinvault_store::{NewVersion, RefKind, Store};
 
-use super::progress_bar;
 use crate::demo_data::deck_field;
+use crate::progress::progress_bar;
 
 const ASSET: &str = "bench-bridge";
 const DAY: i64 = 86_400;

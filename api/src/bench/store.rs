@@ -17,9 +17,10 @@ use twinvault_store::bricks::write_grid;
 use twinvault_store::{NewVersion, Objects, Store};
 
 use super::history::{History, Mix, commit_latency, interleaved_queries};
-use super::{median, progress_bar, quantile_ms};
+use super::{median, quantile_ms};
 use crate::demo_data::{deck_field, smooth_noise};
 use crate::output::Output;
+use crate::progress::progress_bar;
 
 const ASSET: &str = "bench-bridge";
 

@@ -3,6 +3,7 @@
 mod assets;
 mod demo;
 mod history;
+mod ingest;
 mod maintenance;
 
 use anyhow::Context;
@@ -27,6 +28,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Command::Demo { out: dir } => demo::run(dir, out),
         Command::Asset(cmd) => assets::run(&open(&cli)?, cmd, &cli.actor, out),
+        Command::Ingest(cmd) => ingest::run(&open(&cli)?, cmd, &cli.actor, out),
         Command::Log(args) => history::log(&open(&cli)?, args, out),
         Command::Show(args) => history::show(&open(&cli)?, args, out),
         Command::Diff(args) => history::diff(&open(&cli)?, args, out),

@@ -1,0 +1,38 @@
+//! `twinvault ingest epoch`: inspection data in, with a progress bar.
+
+use twinvault_ingest::ingest_epoch;
+use twinvault_store::Store;
+
+use crate::cli::IngestCommand;
+use crate::output::Output;
+use crate::progress::progress_bar;
+
+pub(crate) fn run(
+    store: &Store,
+    cmd: &IngestCommand,
+    actor: &str,
+    out: Output,
+) -> anyhow::Result<()> {
+    match cmd {
+        IngestCommand::Epoch { asset, date, path } => {
+            let bar = progress_bar(0, "checking, then writing");
+            let report = ingest_epoch(store, asset, date, path, actor, &mut |done, total| {
+                bar.set_length(total as u64);
+                bar.set_position(done as u64);
+            })?;
+            bar.finish_and_clear();
+            out.emit(&report, |r| {
+                format!(
+                    "epoch {} of {}: {} frames from {} ({} new images, {} bytes) -> {}",
+                    r.date,
+                    r.asset,
+                    r.frames,
+                    r.format,
+                    r.new_images,
+                    r.image_bytes,
+                    &r.epoch_id[..12]
+                )
+            })
+        }
+    }
+}
