@@ -112,6 +112,8 @@ pub enum IngestCommand {
         date: String,
         path: PathBuf,
     },
+    /// Code provisions and expert cases: Markdown with front matter, or JSON Lines.
+    Kb { path: PathBuf },
 }
 
 #[derive(Debug, Args)]

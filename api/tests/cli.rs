@@ -172,3 +172,83 @@ fn tags_are_permanent() {
     );
     assert_eq!(named["target"], shown["id"], "named versions move");
 }
+
+#[test]
+fn ingest_epoch_and_knowledge() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = dir.path().join("store");
+    assert!(twinvault(&store, &["init"]).status.success());
+    assert!(
+        twinvault(&store, &["asset", "create", "lego", "--kind", "other"])
+            .status
+            .success()
+    );
+    let lego =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/lego/transforms_train.json");
+    let lego = lego.to_str().unwrap();
+    let epoch = ok_json(
+        &store,
+        &[
+            "ingest",
+            "epoch",
+            "--asset",
+            "lego",
+            "--date",
+            "2026-03-01",
+            lego,
+        ],
+    );
+    assert_eq!(epoch["frames"], 8);
+    fails_with(
+        &store,
+        &[
+            "ingest",
+            "epoch",
+            "--asset",
+            "lego",
+            "--date",
+            "2026-03-01",
+            lego,
+        ],
+        "already has an epoch",
+    );
+    fails_with(
+        &store,
+        &[
+            "ingest",
+            "epoch",
+            "--asset",
+            "lego",
+            "--date",
+            "2026-13-01",
+            lego,
+        ],
+        "date",
+    );
+
+    let kb = dir.path().join("kb");
+    std::fs::create_dir_all(&kb).unwrap();
+    std::fs::write(
+        kb.join("mbei.md"),
+        "---\nid: mbei-1080-cs3\nstandard: AASHTO MBEI 2019\nclause: \"1080\"\napplies_to: [spalling]\n\
+thresholds:\n  - {quantity: depth_mm, comparator: \">\", value: 25, unit: mm, condition_state: 3}\n---\n\
+A spall deeper than 25 mm is condition state 3.\n",
+    )
+    .unwrap();
+    std::fs::write(kb.join("cases.jsonl"), "{\"id\":\"case-1\",\"kind\":\"case\",\"standard\":\"expert\",\"clause\":\"-\",\"text\":\"Spall near a drain.\"}\n").unwrap();
+    let out = ok_json(&store, &["ingest", "kb", kb.to_str().unwrap()]);
+    assert_eq!(
+        (out["documents"].clone(), out["new"].clone()),
+        (2.into(), 2.into())
+    );
+    std::fs::write(kb.join("bad.jsonl"), "{\"id\":\"case-2\",\"kind\":\"rumour\",\"standard\":\"x\",\"clause\":\"-\",\"text\":\"t\"}\n").unwrap();
+    fails_with(
+        &store,
+        &["ingest", "kb", kb.to_str().unwrap()],
+        "bad.jsonl: line 1: kind",
+    );
+    assert_eq!(
+        ok_json(&store, &["fsck"])["problems"],
+        serde_json::json!([])
+    );
+}

@@ -16,6 +16,7 @@ pub mod epoch;
 mod error;
 pub mod geometry;
 pub mod images;
+pub mod knowledge;
 
 pub use epoch::{EpochReport, ingest_epoch};
 pub use error::{IngestError, Result};

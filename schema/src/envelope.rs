@@ -38,6 +38,7 @@ stored! {
     Job => Job,
     AuditEntry => AuditEntry,
     ChangeMask => ChangeMask,
+    KnowledgeDoc => KnowledgeDoc,
 }
 
 /// The canonical bytes of `record`: prost encodes fields in number order and this

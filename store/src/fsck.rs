@@ -37,6 +37,12 @@ impl Store {
         for kv in self.trees.epochs.iter() {
             roots.push((Node::Epoch, ObjectId::from_slice(&kv?.1)?));
         }
+        for kv in self.trees.knowledge.iter() {
+            roots.push((
+                Node::Leaf("knowledge document"),
+                ObjectId::from_slice(&kv?.1)?,
+            ));
+        }
         for asset in self.assets()? {
             if let Some(c) = ObjectId::from_ref(asset.concession.as_ref())? {
                 roots.push((Node::Concession, c));

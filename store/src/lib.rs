@@ -34,6 +34,7 @@ mod gc;
 mod graph;
 mod history;
 mod keys;
+mod knowledge;
 mod objects;
 mod store;
 pub mod tiles;

@@ -33,6 +33,7 @@ pub(crate) struct Trees {
     pub jobs: sled::Tree,
     pub signatures: sled::Tree,
     pub parties: sled::Tree,
+    pub knowledge: sled::Tree,
     pub audit: sled::Tree,
 }
 
@@ -59,6 +60,7 @@ impl Trees {
             jobs: t("jobs")?,
             signatures: t("signatures")?,
             parties: t("parties")?,
+            knowledge: t("knowledge")?,
             audit: t("audit")?,
             db,
         })

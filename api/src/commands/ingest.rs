@@ -1,6 +1,7 @@
 //! `twinvault ingest epoch`: inspection data in, with a progress bar.
 
 use twinvault_ingest::ingest_epoch;
+use twinvault_ingest::knowledge::read_knowledge;
 use twinvault_store::Store;
 
 use crate::cli::IngestCommand;
@@ -33,6 +34,21 @@ pub(crate) fn run(
                     &r.epoch_id[..12]
                 )
             })
+        }
+        IngestCommand::Kb { path } => {
+            let docs = read_knowledge(path)?;
+            let new = store.put_knowledge(&docs, actor)?;
+            let ids: Vec<&str> = docs.iter().map(|d| d.id.as_str()).collect();
+            out.emit(
+                &serde_json::json!({ "documents": docs.len(), "new": new, "ids": ids }),
+                |_| {
+                    format!(
+                        "{} knowledge documents ({new} new) from {}",
+                        docs.len(),
+                        path.display()
+                    )
+                },
+            )
         }
     }
 }
