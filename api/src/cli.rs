@@ -44,6 +44,8 @@ pub enum Command {
     /// Bring inspection data in: all or nothing, every file checked first.
     #[command(subcommand)]
     Ingest(IngestCommand),
+    /// Write a deterministic synthetic inspection data set with ground truth.
+    Synth(SynthArgs),
     /// Versions of an asset, newest first.
     Log(LogArgs),
     /// One version (or the one current at a time).
@@ -114,6 +116,44 @@ pub enum IngestCommand {
     },
     /// Code provisions and expert cases: Markdown with front matter, or JSON Lines.
     Kb { path: PathBuf },
+    /// Reference mesh (GLB, glTF, PLY) as a new version on main.
+    Mesh(ReferenceArgs),
+    /// Reference point cloud (PLY, LAS) as a new version on main.
+    Points(ReferenceArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct ReferenceArgs {
+    #[arg(long)]
+    pub asset: String,
+    /// The survey's date, YYYY-MM-DD: the version's valid time.
+    #[arg(long)]
+    pub date: String,
+    pub file: PathBuf,
+}
+
+#[derive(Debug, Args)]
+pub struct SynthArgs {
+    /// bridge or tunnel.
+    #[arg(long, default_value = "bridge")]
+    pub scene: String,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Route views per epoch.
+    #[arg(long, default_value_t = 5)]
+    pub views: usize,
+    /// Close-ups of defects per epoch.
+    #[arg(long, default_value_t = 2)]
+    pub closeups: usize,
+    /// Months of the epochs, comma-separated.
+    #[arg(long, default_value = "0,3,6,12", value_delimiter = ',')]
+    pub epochs: Vec<u32>,
+    #[arg(long, default_value_t = 320)]
+    pub width: u32,
+    #[arg(long, default_value_t = 240)]
+    pub height: u32,
+    #[arg(long)]
+    pub out: PathBuf,
 }
 
 #[derive(Debug, Args)]
@@ -184,6 +224,15 @@ pub struct GcArgs {
 pub enum ExportCommand {
     /// Every history table as Parquet.
     Parquet {
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// A version's mesh as GLB (opens in Blender, MeshLab).
+    Mesh {
+        #[arg(long)]
+        asset: String,
+        #[arg(long, default_value = "main")]
+        version: String,
         #[arg(long)]
         out: PathBuf,
     },

@@ -171,6 +171,31 @@ fn tags_are_permanent() {
         ],
     );
     assert_eq!(named["target"], shown["id"], "named versions move");
+
+    // The demo's mesh out as GLB and in again as another asset's reference mesh.
+    let glb = dir.path().join("deck.glb");
+    let glb = glb.to_str().unwrap();
+    let exported = ok_json(
+        &store,
+        &["export", "mesh", "--asset", "demo-bridge", "--out", glb],
+    );
+    assert!(exported["triangles"].as_u64().unwrap() > 0);
+    assert!(
+        twinvault(&store, &["asset", "create", "copy", "--kind", "bridge"])
+            .status
+            .success()
+    );
+    let args = [
+        "ingest",
+        "mesh",
+        "--asset",
+        "copy",
+        "--date",
+        "2027-08-01",
+        glb,
+    ];
+    let ingested = ok_json(&store, &args);
+    assert_eq!(ingested["triangles"], exported["triangles"]);
 }
 
 #[test]

@@ -17,6 +17,8 @@ mod error;
 pub mod geometry;
 pub mod images;
 pub mod knowledge;
+pub mod reference;
+pub mod synth;
 
 pub use epoch::{EpochReport, ingest_epoch};
 pub use error::{IngestError, Result};

@@ -39,6 +39,7 @@ stored! {
     AuditEntry => AuditEntry,
     ChangeMask => ChangeMask,
     KnowledgeDoc => KnowledgeDoc,
+    PointSet => PointSet,
 }
 
 /// The canonical bytes of `record`: prost encodes fields in number order and this

@@ -66,6 +66,7 @@ impl Store {
             ("field tree", version.field.as_ref()),
             ("mesh tree", version.mesh.as_ref()),
             ("defect set", version.defects.as_ref()),
+            ("point set", version.points.as_ref()),
         ];
         let masks = version
             .change_masks

@@ -72,6 +72,7 @@ impl Store {
                 push(&mut out, Node::FieldTree, v.field.as_ref())?;
                 push(&mut out, Node::MeshTree, v.mesh.as_ref())?;
                 push(&mut out, Node::DefectSet, v.defects.as_ref())?;
+                push(&mut out, Node::Leaf("point set"), v.points.as_ref())?;
                 for m in &v.change_masks {
                     push(&mut out, Node::ChangeMask, Some(m))?;
                 }

@@ -2,6 +2,7 @@
 
 use twinvault_ingest::ingest_epoch;
 use twinvault_ingest::knowledge::read_knowledge;
+use twinvault_ingest::reference::ingest_reference;
 use twinvault_store::Store;
 
 use crate::cli::IngestCommand;
@@ -32,6 +33,21 @@ pub(crate) fn run(
                     r.new_images,
                     r.image_bytes,
                     &r.epoch_id[..12]
+                )
+            })
+        }
+        IngestCommand::Mesh(args) | IngestCommand::Points(args) => {
+            let points = matches!(cmd, IngestCommand::Points(_));
+            let r = ingest_reference(store, &args.asset, &args.file, points, &args.date, actor)?;
+            out.emit(&r, |r| {
+                format!(
+                    "{}: {} vertices, {} triangles, {} points ({} tiles) -> {}",
+                    r.asset,
+                    r.vertices,
+                    r.triangles,
+                    r.points,
+                    r.mesh_tiles,
+                    &r.version[..12]
                 )
             })
         }

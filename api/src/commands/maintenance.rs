@@ -4,6 +4,7 @@ use std::time::Duration;
 
 use anyhow::{Context, bail};
 use ed25519_dalek::SigningKey;
+use twinvault_schema::ObjectId;
 use twinvault_schema::record::Party;
 use twinvault_store::{GcPolicy, Store};
 
@@ -62,6 +63,22 @@ pub(crate) fn gc(store: &Store, args: &GcArgs, actor: &str, out: Output) -> anyh
 
 pub(crate) fn export(store: &Store, cmd: &ExportCommand, out: Output) -> anyhow::Result<()> {
     match cmd {
+        ExportCommand::Mesh {
+            asset,
+            version,
+            out: path,
+        } => {
+            let id = store.resolve(asset, version)?;
+            let v = store.version(&id)?;
+            let tree = ObjectId::from_ref(v.mesh.as_ref())?
+                .ok_or_else(|| anyhow::anyhow!("version {} of {asset} has no mesh", id.short()))?;
+            let mesh = twinvault_store::tiles::read_mesh(store.objects(), &tree)?;
+            twinvault_ingest::geometry::glb::write_glb(&mesh, path)?;
+            out.emit(
+                &serde_json::json!({ "version": id.to_hex(), "out": path, "vertices": mesh.positions.len(), "triangles": mesh.triangles.len() }),
+                |_| format!("{} triangles of {} -> {}", mesh.triangles.len(), id.short(), path.display()),
+            )
+        }
         ExportCommand::Parquet { out: dir } => {
             let tables = store.export_parquet(dir)?;
             out.emit(&tables, |tables| {

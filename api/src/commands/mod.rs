@@ -5,6 +5,7 @@ mod demo;
 mod history;
 mod ingest;
 mod maintenance;
+mod synth;
 
 use anyhow::Context;
 use twinvault_store::Store;
@@ -29,6 +30,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Demo { out: dir } => demo::run(dir, out),
         Command::Asset(cmd) => assets::run(&open(&cli)?, cmd, &cli.actor, out),
         Command::Ingest(cmd) => ingest::run(&open(&cli)?, cmd, &cli.actor, out),
+        Command::Synth(args) => synth::run(args, out),
         Command::Log(args) => history::log(&open(&cli)?, args, out),
         Command::Show(args) => history::show(&open(&cli)?, args, out),
         Command::Diff(args) => history::diff(&open(&cli)?, args, out),

@@ -26,7 +26,7 @@ fn quote_non_finite(text: &str) -> String {
     let mut rest = text;
     while let Some(c) = rest.chars().next() {
         if in_string {
-            in_string = !(c == '"' && !escaped);
+            in_string = c != '"' || escaped;
             escaped = c == '\\' && !escaped;
         } else if c == '"' {
             in_string = true;
@@ -209,12 +209,6 @@ pub fn read(path: &Path) -> Result<CameraSet> {
             .as_object()
             .ok_or_else(|| ctx.bad("", "is not an object"))?;
         let file_path = file_path_of(&ctx, f)?;
-        let image_path = resolve_image(dir, file_path).ok_or_else(|| {
-            ctx.bad(
-                "file_path",
-                format!("{file_path:?}: no such image beside {}", path.display()),
-            )
-        })?;
         let model = lookup(f, &doc, "camera_model")
             .and_then(Value::as_str)
             .unwrap_or("PINHOLE");
@@ -247,6 +241,13 @@ pub fn read(path: &Path) -> Result<CameraSet> {
             p2: n("p2")?.unwrap_or(0.0),
         };
         let main_pose = ctx.matrix(f.get("transform_matrix"))?;
+        // The image is looked up last: every field of the frame is checked first.
+        let image_path = resolve_image(dir, file_path).ok_or_else(|| {
+            ctx.bad(
+                "file_path",
+                format!("{file_path:?}: no such image beside {}", path.display()),
+            )
+        })?;
         let (pose, reference_pose) = match &prior {
             Some((prior_path, poses)) => {
                 let p = poses.get(file_path).ok_or_else(|| {
