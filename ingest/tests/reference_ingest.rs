@@ -132,6 +132,15 @@ fn bad_reference_files_change_nothing() {
     let before = store.objects().backend().list().unwrap().len();
     let err = ingest_reference(&store, ASSET, &path, false, "2026-06-01", "survey").unwrap_err();
     assert!(err.to_string().contains("bad.ply"), "{err}");
+    // A GLB whose binary chunk ends before its accessor's data does.
+    let glb_path = dir.path().join("short.glb");
+    glb::write_glb(&mesh(), &glb_path).unwrap();
+    let mut bytes = std::fs::read(&glb_path).unwrap();
+    bytes.truncate(bytes.len() - 400);
+    std::fs::write(&glb_path, &bytes).unwrap();
+    let err =
+        ingest_reference(&store, ASSET, &glb_path, false, "2026-06-01", "survey").unwrap_err();
+    assert!(err.to_string().contains("short.glb"), "{err}");
     let err = ingest_reference(
         &store,
         ASSET,
@@ -149,4 +158,5 @@ fn bad_reference_files_change_nothing() {
             .unwrap()
             .is_none()
     );
+    assert!(store.fsck().unwrap().is_clean());
 }

@@ -48,7 +48,11 @@ fn quote_non_finite(text: &str) -> String {
 
 fn load(path: &Path) -> Result<Map<String, Value>> {
     let text = std::fs::read_to_string(path).map_err(|e| IngestError::io(path, e))?;
-    match serde_json::from_str::<Value>(&quote_non_finite(&text)) {
+    parse_document(path, &text)
+}
+
+fn parse_document(path: &Path, text: &str) -> Result<Map<String, Value>> {
+    match serde_json::from_str::<Value>(&quote_non_finite(text)) {
         Ok(Value::Object(map)) => Ok(map),
         Ok(_) => Err(IngestError::invalid(
             path,
@@ -175,7 +179,16 @@ fn file_path_of<'a>(ctx: &Ctx<'_>, frame: &'a Map<String, Value>) -> Result<&'a 
 
 /// Reads `path` and, when present, the `transforms_prior.json` beside it.
 pub fn read(path: &Path) -> Result<CameraSet> {
-    let doc = load(path)?;
+    read_document(path, load(path)?)
+}
+
+/// Reads `text` as the `transforms.json` at `path` (images and a prior are looked
+/// up beside `path`); for fuzzing and for callers that hold the text already.
+pub fn read_str(text: &str, path: &Path) -> Result<CameraSet> {
+    read_document(path, parse_document(path, text)?)
+}
+
+fn read_document(path: &Path, doc: Map<String, Value>) -> Result<CameraSet> {
     let dir = path.parent().unwrap_or(Path::new("."));
     let prior_path = dir.join("transforms_prior.json");
     let prior = if prior_path.is_file() && prior_path != path {
