@@ -109,6 +109,56 @@ mod tests {
         assert!(err.to_string().starts_with("a.png: image:"), "{err}");
     }
 
+    /// A JPEG with an EXIF APP1 segment holding `DateTimeOriginal` and its offset.
+    fn jpeg_with_capture_time(when: &str, offset: &str) -> Vec<u8> {
+        let rgb =
+            image::RgbImage::from_fn(8, 8, |x, y| image::Rgb([x as u8 * 20, y as u8 * 20, 9]));
+        let mut jpeg = Cursor::new(Vec::new());
+        rgb.write_to(&mut jpeg, ImageFormat::Jpeg).unwrap();
+        let jpeg = jpeg.into_inner();
+        let ascii = |tag, text: &str| exif::Field {
+            tag,
+            ifd_num: exif::In::PRIMARY,
+            value: exif::Value::Ascii(vec![text.as_bytes().to_vec()]),
+        };
+        let (taken, zone) = (
+            ascii(exif::Tag::DateTimeOriginal, when),
+            ascii(exif::Tag::OffsetTimeOriginal, offset),
+        );
+        let mut writer = exif::experimental::Writer::new();
+        writer.push_field(&taken);
+        writer.push_field(&zone);
+        let mut tiff = Cursor::new(Vec::new());
+        writer.write(&mut tiff, false).unwrap();
+        let payload = [b"Exif\0\0".as_slice(), tiff.get_ref()].concat();
+        let length = (payload.len() + 2) as u16;
+        [
+            &jpeg[..2],
+            &[0xFF, 0xE1],
+            &length.to_be_bytes(),
+            &payload,
+            &jpeg[2..],
+        ]
+        .concat()
+    }
+
+    #[test]
+    fn exif_capture_time_with_its_offset() {
+        let bytes = jpeg_with_capture_time("2027:04:01 10:30:00", "+02:00");
+        let info = inspect_image(Path::new("c.jpg"), &bytes).unwrap();
+        // 10:30 at UTC+2 is 08:30 UTC.
+        let expected = chrono::NaiveDate::from_ymd_opt(2027, 4, 1)
+            .and_then(|d| d.and_hms_opt(8, 30, 0))
+            .map(|t| t.and_utc().timestamp());
+        assert_eq!(info.captured_at, expected);
+        assert_eq!(
+            inspect_image(Path::new("p.png"), &png(4, 4))
+                .unwrap()
+                .captured_at,
+            None
+        );
+    }
+
     #[test]
     fn sixteen_bit_tiff_and_truncated_jpeg() {
         let img = image::ImageBuffer::<image::Luma<u16>, _>::from_fn(4, 3, |x, _| {
