@@ -11,6 +11,7 @@ use twinvault_schema::record::{Epoch, Image};
 use twinvault_store::Store;
 
 use crate::cameras::{CameraFrame, read_camera_set};
+use crate::geometry::checks::read_file;
 use crate::images::{ImageInfo, inspect_image};
 use crate::{IngestError, Result};
 
@@ -38,10 +39,6 @@ struct Checked {
     id: ObjectId,
 }
 
-fn read_image(path: &Path) -> Result<Vec<u8>> {
-    std::fs::read(path).map_err(|e| IngestError::io(path, e))
-}
-
 /// Ingests the camera model at `path` (a `transforms.json` file or folder, or a
 /// COLMAP text folder) as the epoch of `asset` on `date`.
 pub fn ingest_epoch(
@@ -66,7 +63,7 @@ pub fn ingest_epoch(
     let total = 2 * set.frames.len();
     let mut checked = Vec::with_capacity(set.frames.len());
     for (i, mut frame) in set.frames.into_iter().enumerate() {
-        let bytes = read_image(&frame.image_path)?;
+        let bytes = read_file(&frame.image_path)?;
         let info = inspect_image(&frame.image_path, &bytes)?;
         frame.complete(info.width, info.height)?;
         checked.push(Checked {
@@ -82,7 +79,7 @@ pub fn ingest_epoch(
     let mut images = Vec::with_capacity(checked.len());
     let (mut new_images, mut image_bytes) = (0, 0);
     for (i, c) in checked.iter().enumerate() {
-        let bytes = read_image(&c.frame.image_path)?;
+        let bytes = read_file(&c.frame.image_path)?;
         if ObjectId::of(&bytes) != c.id {
             return Err(IngestError::invalid(
                 &c.frame.image_path,

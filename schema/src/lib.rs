@@ -28,7 +28,7 @@ pub mod time;
 pub use envelope::{SCHEMA_VERSION, StoredRecord, decode_record, encode_record, peek_kind};
 pub use error::{Result, SchemaError};
 pub use grid::{Grid, Mesh, PointCloud};
-pub use object_id::ObjectId;
+pub use object_id::{ObjectId, ref_hex};
 
 /// Generated code, nested as the proto packages are so cross-package paths resolve.
 #[allow(missing_debug_implementations, clippy::all)]

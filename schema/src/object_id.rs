@@ -54,6 +54,13 @@ impl ObjectId {
     }
 }
 
+/// The hex digits an optional `ObjectRef` field holds, as listings print them;
+/// `None` when the field is unset. (Unlike [`ObjectId::from_ref`], it does not
+/// check the length: a listing shows what is there.)
+pub fn ref_hex(r: Option<&ObjectRef>) -> Option<String> {
+    r.map(|r| hex::encode(&r.hash))
+}
+
 impl fmt::Display for ObjectId {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(&self.to_hex())

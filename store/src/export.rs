@@ -18,7 +18,7 @@ use twinvault_schema::arrow as tables;
 use twinvault_schema::record::{
     AuditEntry, DefectSet, DefectTrack, Epoch, Job, Signature, TwinVersion,
 };
-use twinvault_schema::{ObjectId, decode_record, labels, time};
+use twinvault_schema::{ObjectId, decode_record, labels, ref_hex, time};
 
 use crate::keys::{ASSET_ID_LEN, VersionEntry};
 use crate::{Result, Store, StoreError};
@@ -38,10 +38,6 @@ fn ts() -> TimestampSecondBuilder {
 fn days(date: &str) -> Result<i32> {
     let d = time::parse_date(date)?;
     Ok((time::date_to_unix(d) / 86_400) as i32)
-}
-
-fn hex_ref(r: Option<&twinvault_schema::record::ObjectRef>) -> Option<String> {
-    r.map(|r| hex::encode(&r.hash))
 }
 
 fn finish(table: &str, schema: SchemaRef, columns: Vec<ArrayRef>) -> Result<RecordBatch> {
@@ -107,15 +103,15 @@ impl Store {
                 parents.values().append_value(hex::encode(&p.hash));
             }
             parents.append(true);
-            epoch.append_option(hex_ref(version.epoch.as_ref()));
+            epoch.append_option(ref_hex(version.epoch.as_ref()));
             valid.append_value(version.valid_time);
             author.append_value(&version.author);
             message.append_value(&version.message);
             job_kind.append_option(version.job.as_ref().map(|j| j.kind.clone()));
             code.append_option(version.job.as_ref().map(|j| j.code_version.clone()));
-            field.append_option(hex_ref(version.field.as_ref()));
-            mesh.append_option(hex_ref(version.mesh.as_ref()));
-            defects.append_option(hex_ref(version.defects.as_ref()));
+            field.append_option(ref_hex(version.field.as_ref()));
+            mesh.append_option(ref_hex(version.mesh.as_ref()));
+            defects.append_option(ref_hex(version.defects.as_ref()));
             for m in &version.metrics {
                 let s = metrics.values();
                 if let Some(b) = s.field_builder::<StringBuilder>(0) {
@@ -207,7 +203,7 @@ impl Store {
                 class.append_value(labels::defect_class(d.class));
                 component.append_value(&d.component_id);
                 image.append_value(&d.source_image);
-                mask.append_option(hex_ref(d.mask.as_ref()));
+                mask.append_option(ref_hex(d.mask.as_ref()));
             }
         }
         let columns: Vec<ArrayRef> = vec![
@@ -290,7 +286,7 @@ impl Store {
             s[3].append_value(state);
             submitted.append_value(job.submitted_at);
             finished.append_option((job.finished_at != 0).then_some(job.finished_at));
-            s[4].append_option(hex_ref(job.output_version.as_ref()));
+            s[4].append_option(ref_hex(job.output_version.as_ref()));
             s[5].append_option((!job.error.is_empty()).then_some(&job.error));
             s[6].append_value(&job.submitted_by);
             s[7].append_value(&spec.code_version);

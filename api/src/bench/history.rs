@@ -14,7 +14,7 @@ use twinvault_schema::record::{
 };
 use twinvault_schema::time::{date_to_unix, format_unix, parse_date};
 use twinvault_store::bricks::write_grid;
-use twinvault_store::{NewVersion, RefKind, Store};
+use twinvault_store::{Committed, NewVersion, RefKind, Store};
 
 use crate::demo_data::deck_field;
 use crate::progress::progress_bar;
@@ -240,20 +240,8 @@ pub(super) fn commit_latency(h: &History, samples: usize) -> anyhow::Result<Comm
             .get_ref(ASSET, RefKind::Branch, "main")?
             .context("main")?;
         let t1 = Instant::now();
-        let committed = h.store.commit(NewVersion {
-            asset: ASSET,
-            version: TwinVersion {
-                parents: vec![head.to_ref()],
-                field: Some(tree.to_ref()),
-                valid_time: h.base + h.span() + i as i64 * DAY,
-                author: "bench".into(),
-                message: format!("local update {i}"),
-                ..Default::default()
-            },
-            branch: Some("main"),
-            defects: None,
-            actor: "bench",
-        })?;
+        let valid_time = h.base + h.span() + i as i64 * DAY;
+        let committed = commit_field(&h.store, Some(head), tree, valid_time)?;
         times.commit.push(t1.elapsed());
         times.with_bricks.push(t0.elapsed());
         anyhow::ensure!(committed.created, "commit {i} was not new");
@@ -261,4 +249,27 @@ pub(super) fn commit_latency(h: &History, samples: usize) -> anyhow::Result<Comm
     }
     bar.finish_and_clear();
     Ok(times)
+}
+
+/// Commits a version on `main` of the bench asset that changes only its field.
+pub(super) fn commit_field(
+    store: &Store,
+    parent: Option<ObjectId>,
+    field: ObjectId,
+    valid_time: i64,
+) -> anyhow::Result<Committed> {
+    Ok(store.commit(NewVersion {
+        asset: ASSET,
+        version: TwinVersion {
+            parents: parent.iter().map(ObjectId::to_ref).collect(),
+            field: Some(field.to_ref()),
+            valid_time,
+            author: "bench".into(),
+            message: "local update".into(),
+            ..Default::default()
+        },
+        branch: Some("main"),
+        defects: None,
+        actor: "bench",
+    })?)
 }

@@ -11,12 +11,12 @@ use std::time::Instant;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use serde_json::json;
-use twinvault_schema::record::{AssetKind, FieldConfig, TwinVersion};
+use twinvault_schema::record::{AssetKind, FieldConfig};
 use twinvault_store::backend::LocalBackend;
 use twinvault_store::bricks::write_grid;
-use twinvault_store::{NewVersion, Objects, Store};
+use twinvault_store::{Objects, Store};
 
-use super::history::{History, Mix, commit_latency, interleaved_queries};
+use super::history::{History, Mix, commit_field, commit_latency, interleaved_queries};
 use super::{median, quantile_ms};
 use crate::demo_data::{deck_field, smooth_noise};
 use crate::output::Output;
@@ -245,17 +245,7 @@ fn local_update(dir: &Path) -> anyhow::Result<LocalUpdate> {
     let stats = store.objects().stats();
     let (tree, full_tree) = write_grid(store.objects(), &grid, b, FieldConfig::default())?;
     let full_bytes = stats.stored_bytes();
-    let base = store.commit(NewVersion {
-        asset: ASSET,
-        version: TwinVersion {
-            field: Some(tree.to_ref()),
-            author: "bench".into(),
-            ..Default::default()
-        },
-        branch: Some("main"),
-        defects: None,
-        actor: "bench",
-    })?;
+    let base = commit_field(&store, None, tree, 0)?;
     let total = full_tree.bricks.len();
     let changed = (total as f64 * 0.05).ceil() as usize;
     let mut rng = StdRng::seed_from_u64(11);
@@ -279,19 +269,7 @@ fn local_update(dir: &Path) -> anyhow::Result<LocalUpdate> {
     }
     let (before_bytes, before_objects) = (stats.stored_bytes(), stats.objects());
     let (tree, _) = write_grid(store.objects(), &grid, b, FieldConfig::default())?;
-    store.commit(NewVersion {
-        asset: ASSET,
-        version: TwinVersion {
-            parents: vec![base.id.to_ref()],
-            field: Some(tree.to_ref()),
-            valid_time: 86_400,
-            author: "bench".into(),
-            ..Default::default()
-        },
-        branch: Some("main"),
-        defects: None,
-        actor: "bench",
-    })?;
+    commit_field(&store, Some(base.id), tree, 86_400)?;
     let diff = store.diff(ASSET, &base.id.to_hex(), "main")?;
     anyhow::ensure!(
         diff.changed_bricks.as_ref().map(Vec::len) == Some(changed),

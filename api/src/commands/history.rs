@@ -1,10 +1,10 @@
 //! `twinvault log|show|diff|tag|defects`: reading history.
 
 use serde::Serialize;
-use twinvault_schema::ObjectId;
 use twinvault_schema::labels::defect_class;
 use twinvault_schema::record::TwinVersion;
 use twinvault_schema::time::{format_unix, parse_instant};
+use twinvault_schema::{ObjectId, ref_hex};
 use twinvault_store::{RefKind, Store};
 
 use crate::cli::{DefectsArgs, DiffArgs, LogArgs, ShowArgs, TagArgs};
@@ -27,10 +27,6 @@ pub(crate) struct VersionView {
     pub signed_by: Option<String>,
 }
 
-fn hex_ref(r: Option<&twinvault_schema::record::ObjectRef>) -> Option<String> {
-    r.map(|r| hex::encode(&r.hash))
-}
-
 pub(crate) fn version_view(
     store: &Store,
     id: &ObjectId,
@@ -42,10 +38,10 @@ pub(crate) fn version_view(
         valid_time: format_unix(v.valid_time),
         author: v.author.clone(),
         message: v.message.clone(),
-        epoch: hex_ref(v.epoch.as_ref()),
-        field: hex_ref(v.field.as_ref()),
-        mesh: hex_ref(v.mesh.as_ref()),
-        defects: hex_ref(v.defects.as_ref()),
+        epoch: ref_hex(v.epoch.as_ref()),
+        field: ref_hex(v.field.as_ref()),
+        mesh: ref_hex(v.mesh.as_ref()),
+        defects: ref_hex(v.defects.as_ref()),
         job: v
             .job
             .as_ref()

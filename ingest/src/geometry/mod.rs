@@ -2,7 +2,7 @@
 //! GLB and PLY meshes, PLY and LAS point clouds; readers validate, writers make
 //! files that open in Blender, MeshLab and CloudCompare.
 
-mod checks;
+pub(crate) mod checks;
 pub mod glb;
 pub mod las;
 pub mod ply;
