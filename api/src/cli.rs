@@ -68,9 +68,22 @@ pub enum Command {
     Key(KeyCommand),
     /// Sign a version as a registered party.
     Sign(SignArgs),
+    /// Segment defects in a folder of images: one PNG mask per image, 255 = defect.
+    Segment(SegmentArgs),
+    /// Diagnosis reports; `report diagnosis --case FILE.json` rates one measured defect.
+    #[command(subcommand)]
+    Report(ReportCommand),
     /// Benchmarks; each prints what it measured and its baseline.
     #[command(subcommand)]
     Bench(BenchCommand),
+    /// Serve the gRPC API (TLS when --tls-cert and --tls-key are given).
+    Serve(ServeArgs),
+    /// API tokens, each bound to one concession and one role.
+    #[command(subcommand)]
+    Token(TokenCommand),
+    /// Bind assets to the concession whose tokens reach them.
+    #[command(subcommand)]
+    Concession(ConcessionCommand),
     /// Internal: commit in a loop for the crash test.
     #[command(name = "__crash-child", hide = true)]
     CrashChild {
@@ -282,5 +295,93 @@ pub enum BenchCommand {
         /// SIGKILL rounds of the crash test (default 200; 20 with --quick).
         #[arg(long)]
         crash_rounds: Option<usize>,
+    },
+    /// Table 1 of the seed: reconstruction quality at 2, 3 and 5 views, with ablations.
+    Reconstruct {
+        /// 160×120 images and a quarter of the iterations, for a quick look.
+        #[arg(long)]
+        quick: bool,
+        /// Scratch folder for the synthetic scenes (default: a temporary one).
+        #[arg(long)]
+        dir: Option<PathBuf>,
+        /// Scenes, comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "bridge,tunnel")]
+        scenes: Vec<String>,
+        /// Training view counts, comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "2,3,5")]
+        views: Vec<usize>,
+        /// Methods, comma-separated: full, no-freq, no-geo, uniform-sampling.
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "full,no-freq,no-geo,uniform-sampling"
+        )]
+        methods: Vec<String>,
+    },
+}
+
+#[derive(Debug, Args)]
+pub struct ServeArgs {
+    #[arg(long, default_value = "127.0.0.1:50051")]
+    pub addr: std::net::SocketAddr,
+    /// PEM certificate chain; with --tls-key the server speaks only TLS.
+    #[arg(long, requires = "tls_key")]
+    pub tls_cert: Option<PathBuf>,
+    /// PEM private key of --tls-cert.
+    #[arg(long, requires = "tls_cert")]
+    pub tls_key: Option<PathBuf>,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum TokenCommand {
+    /// Create a token and print it once; only its hash is stored.
+    Create {
+        #[arg(long)]
+        concession: String,
+        /// authority | concessionaire | auditor
+        #[arg(long)]
+        role: String,
+        /// Expiry: a date (valid through that day) or an RFC 3339 time.
+        #[arg(long)]
+        expires: Option<String>,
+    },
+    List,
+    Revoke {
+        id: String,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+pub enum ConcessionCommand {
+    /// Put an asset under a concession.
+    Assign {
+        #[arg(long)]
+        asset: String,
+        #[arg(long)]
+        concession: String,
+    },
+}
+
+#[derive(Debug, Args)]
+pub struct SegmentArgs {
+    /// Folder of images (png, jpg, tiff).
+    #[arg(long)]
+    pub images: PathBuf,
+    /// Folder the masks are written to (created).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// classical | onnx
+    #[arg(long, default_value = "classical")]
+    pub backend: String,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum ReportCommand {
+    /// Rate one measured defect given as JSON: condition state, citations, action, deadline.
+    Diagnosis {
+        /// The case: class, material, element, width_mm, length_mm, depth_mm,
+        /// extent_mm, spacing_mm, section_loss.
+        #[arg(long)]
+        case: PathBuf,
     },
 }

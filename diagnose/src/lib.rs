@@ -1,11 +1,62 @@
 //! Defect segmentation, 3-D quantification, tracking across epochs, rating rules,
 //! retrieval of code provisions (LanceDB), and report writing and verification.
 //!
-//! These arrive with the diagnosis issue; the crate fixes its place in the graph.
+//! This slice holds the classical segmenter (`segment`), the measurement of masks
+//! in 3-D (`quantify`), the association of defects over epochs (`track`) and the
+//! rating of one measured defect against provisions held as data (`rate`). Every
+//! algorithm is a pure function over in-memory types; jobs bind them to the store.
 //!
 //! ```
 //! assert!(twinvault_diagnose::DEFECT_CLASSES.contains(&"crack"));
 //! ```
+
+mod error;
+pub mod quantify;
+pub mod raster;
+pub mod rate;
+pub mod segment;
+pub mod track;
+
+pub use error::{Error, Result};
+
+/// A defect's class.
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "snake_case")]
+pub enum DefectClass {
+    Crack,
+    Spalling,
+    ExposedRebar,
+    Corrosion,
+    Efflorescence,
+}
+
+impl DefectClass {
+    /// The class as reports spell it (one of [`DEFECT_CLASSES`]).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            DefectClass::Crack => "crack",
+            DefectClass::Spalling => "spalling",
+            DefectClass::ExposedRebar => "exposed_rebar",
+            DefectClass::Corrosion => "corrosion",
+            DefectClass::Efflorescence => "efflorescence",
+        }
+    }
+
+    /// The class spelled `s`, if it is one.
+    pub fn parse(s: &str) -> Option<Self> {
+        [
+            DefectClass::Crack,
+            DefectClass::Spalling,
+            DefectClass::ExposedRebar,
+            DefectClass::Corrosion,
+            DefectClass::Efflorescence,
+        ]
+        .into_iter()
+        .find(|c| c.as_str() == s)
+    }
+}
 
 /// Defect classes the diagnosis recognises, as reports spell them.
 pub const DEFECT_CLASSES: [&str; 5] = [

@@ -2,6 +2,7 @@
 //! before it, so removing or editing any entry breaks every link after it; entries
 //! are appended inside the same sled transaction as the change they record.
 
+use sled::Transactional;
 use sled::transaction::{TransactionalTree, UnabortableTransactionError};
 use twinvault_schema::record::{AuditEntry, Signature};
 use twinvault_schema::{ObjectId, decode_record, encode_record};
@@ -77,6 +78,24 @@ pub(crate) fn append_audit(
 }
 
 impl Store {
+    /// Enters a change that no other store write records (a file staged by an
+    /// upload, say) in the chain under `actor`; returns its sequence number.
+    pub fn record_audit(
+        &self,
+        actor: &str,
+        action: &str,
+        subject: &str,
+        detail: &str,
+    ) -> Result<u64> {
+        let t = &self.trees;
+        let seq = [t.meta.clone(), t.audit.clone()].transaction(|tx| {
+            let note = AuditNote::new(actor, action, subject, detail);
+            Ok(append_audit(&tx[0], &tx[1], note)?)
+        })?;
+        self.flush()?;
+        Ok(seq)
+    }
+
     /// Audit entries with `seq >= from`, oldest first, at most `limit`.
     pub fn audit_entries(&self, from: u64, limit: usize) -> Result<Vec<(AuditEntry, ObjectId)>> {
         self.trees

@@ -38,6 +38,7 @@ mod knowledge;
 mod objects;
 mod store;
 pub mod tiles;
+pub mod tokens;
 mod tracks;
 
 pub use commit::{Committed, NewVersion};
@@ -49,3 +50,4 @@ pub use history::VersionDiff;
 pub use keys::RefKind;
 pub use objects::{Objects, WriteStats};
 pub use store::{RefEntry, STORE_FORMAT, Store, asset_id_for};
+pub use tokens::{Role, TokenCheck, TokenInfo};

@@ -35,6 +35,7 @@ pub(crate) struct Trees {
     pub parties: sled::Tree,
     pub knowledge: sled::Tree,
     pub audit: sled::Tree,
+    pub tokens: sled::Tree,
 }
 
 impl Trees {
@@ -62,6 +63,7 @@ impl Trees {
             parties: t("parties")?,
             knowledge: t("knowledge")?,
             audit: t("audit")?,
+            tokens: t("tokens")?,
             db,
         })
     }

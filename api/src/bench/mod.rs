@@ -3,6 +3,7 @@
 //! noisy).
 
 mod history;
+mod reconstruct;
 mod store;
 
 use std::time::Duration;
@@ -18,6 +19,26 @@ pub fn run(cmd: &BenchCommand, out: Output) -> anyhow::Result<()> {
             tracks,
             crash_rounds,
         } => store::run(*quick, dir.as_deref(), *tracks, *crash_rounds, out),
+        BenchCommand::Reconstruct {
+            quick,
+            dir,
+            scenes,
+            views,
+            methods,
+        } => {
+            let scenes = scenes
+                .iter()
+                .map(|s| {
+                    s.parse()
+                        .map_err(|e: String| anyhow::anyhow!("--scenes: {e}"))
+                })
+                .collect::<anyhow::Result<Vec<_>>>()?;
+            let methods = methods
+                .iter()
+                .map(|m| reconstruct::Method::parse(m))
+                .collect::<Result<Vec<_>, _>>()?;
+            reconstruct::run(*quick, dir.as_deref(), &scenes, views, &methods, out)
+        }
     }
 }
 

@@ -2,9 +2,11 @@
 
 mod assets;
 mod demo;
+mod diagnose;
 mod history;
 mod ingest;
 mod maintenance;
+mod serve;
 mod synth;
 
 use anyhow::Context;
@@ -41,7 +43,12 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Export(cmd) => maintenance::export(&open(&cli)?, cmd, out),
         Command::Key(cmd) => maintenance::key(&open(&cli)?, cmd, &cli.actor, out),
         Command::Sign(args) => maintenance::sign(&open(&cli)?, args, out),
+        Command::Segment(args) => diagnose::segment(args, out),
+        Command::Report(cmd) => diagnose::report(cmd, out),
         Command::Bench(cmd) => crate::bench::run(cmd, out),
+        Command::Serve(args) => serve::serve(open(&cli)?, args, out),
+        Command::Token(cmd) => serve::token(&open(&cli)?, cmd, &cli.actor, out),
+        Command::Concession(cmd) => serve::concession(&open(&cli)?, cmd, &cli.actor, out),
         Command::CrashChild { seed } => crate::crash::child(&cli.store, *seed)
             .with_context(|| format!("crash child in {}", cli.store.display())),
     }

@@ -1,0 +1,200 @@
+//! `twinvault bench reconstruct`: the seed's Table 1 on synthetic scenes —
+//! Chamfer, F1 and held-out PSNR at 2, 3 and 5 views for the full method and
+//! each ablation — with the 5-view wall time and peak memory.
+
+mod scene;
+
+use std::path::Path;
+use std::time::Instant;
+
+use serde::Serialize;
+use twinvault_compute::field::PinholeCamera;
+use twinvault_compute::metrics::{
+    KdTree, chamfer_from_distances, f1_from_distances, psnr, sample_mesh_surface,
+};
+use twinvault_compute::reconstruct::{InputView, ReconstructOptions, reconstruct, render_view};
+use twinvault_ingest::synth::Scene;
+
+use crate::output::Output;
+use scene::{BenchScene, in_some_frustum, synthesise, training_subset};
+
+/// One method of the table.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    Full,
+    NoFreq,
+    NoGeo,
+    UniformSampling,
+}
+
+impl Method {
+    pub const ALL: [Method; 4] = [
+        Method::Full,
+        Method::NoFreq,
+        Method::NoGeo,
+        Method::UniformSampling,
+    ];
+
+    fn options(self) -> ReconstructOptions {
+        let mut o = ReconstructOptions::default();
+        match self {
+            Method::Full => {}
+            Method::NoFreq => o.frequency_enhancement = false,
+            Method::NoGeo => o.geometric_priors = false,
+            Method::UniformSampling => o.saliency_sampling = false,
+        }
+        o
+    }
+
+    pub fn parse(s: &str) -> anyhow::Result<Self> {
+        Self::ALL
+            .into_iter()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| {
+                anyhow::anyhow!(
+                    "--methods: unknown method {s:?} (full, no-freq, no-geo, uniform-sampling)"
+                )
+            })
+    }
+
+    fn name(self) -> &'static str {
+        match self {
+            Method::Full => "full",
+            Method::NoFreq => "no-freq",
+            Method::NoGeo => "no-geo",
+            Method::UniformSampling => "uniform-sampling",
+        }
+    }
+
+    fn label(self) -> &'static str {
+        match self {
+            Method::Full => "full method",
+            Method::NoFreq => "without frequency enhancement",
+            Method::NoGeo => "without geometric constraints",
+            Method::UniformSampling => "with uniform sampling",
+        }
+    }
+}
+
+/// One cell group of Table 1.
+#[derive(Clone, Debug, Serialize)]
+pub struct Row {
+    pub scene: &'static str,
+    pub method: Method,
+    pub views: usize,
+    pub chamfer_m: f64,
+    pub f1_10cm: f64,
+    pub f1_5cm: f64,
+    pub precision_10cm: f64,
+    pub recall_10cm: f64,
+    /// Mean over the held-out views.
+    pub psnr_db: f64,
+    pub seconds: f64,
+    pub mesh_triangles: usize,
+}
+
+/// Runs the table for `scenes`, at each of `view_counts`, for `methods`.
+pub fn run(
+    quick: bool,
+    dir: Option<&Path>,
+    scenes: &[Scene],
+    view_counts: &[usize],
+    methods: &[Method],
+    out: Output,
+) -> anyhow::Result<()> {
+    let tmp = tempfile::tempdir()?;
+    let root = dir.unwrap_or(tmp.path());
+    let (w, h) = if quick { (160, 120) } else { (320, 240) };
+    let mut rows = Vec::new();
+    for &scene in scenes {
+        let data = synthesise(scene, &root.join(scene.name()), w, h)?;
+        for &n in view_counts {
+            for &m in methods {
+                let row = measure(&data, n, m, quick)?;
+                if !out.json {
+                    println!(
+                        "{:<7} {:<30} {} views  chamfer {:.3} m  F1@10cm {:.3}  F1@5cm {:.3}  PSNR {:.2} dB  ({:.0} s)",
+                        row.scene,
+                        m.label(),
+                        n,
+                        row.chamfer_m,
+                        row.f1_10cm,
+                        row.f1_5cm,
+                        row.psnr_db,
+                        row.seconds
+                    );
+                }
+                rows.push(row);
+            }
+        }
+    }
+    if out.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({ "rows": rows }))?
+        );
+    }
+    Ok(())
+}
+
+fn measure(data: &BenchScene, n: usize, method: Method, quick: bool) -> anyhow::Result<Row> {
+    let train_idx = training_subset(data.views.len(), n);
+    let train: Vec<InputView> = train_idx.iter().map(|&i| data.views[i].clone()).collect();
+    let mut options = method.options();
+    options.train.bounds = data.roi;
+    if quick {
+        options.train.coarse.iterations /= 4;
+        options.train.fine.iterations /= 4;
+    }
+    let start = Instant::now();
+    let recon = reconstruct(&train, &options, &mut |p| {
+        if p.iteration % 100 == 1 || p.iteration == p.iterations {
+            eprintln!(
+                "  {} {}/{} mse {:.5}",
+                p.stage, p.iteration, p.iterations, p.mse
+            );
+        }
+    })?;
+    let seconds = start.elapsed().as_secs_f64();
+    let held_out: Vec<&InputView> = (0..data.views.len())
+        .filter(|i| !train_idx.contains(i))
+        .map(|i| &data.views[i])
+        .collect();
+    let psnrs: Vec<f64> = held_out
+        .iter()
+        .map(|v| psnr(&render_view(&recon.trained, &v.camera).image, &v.image))
+        .collect();
+    let cameras: Vec<PinholeCamera> = data.views.iter().map(|v| v.camera).collect();
+    let pred: Vec<[f64; 3]> = sample_mesh_surface(&recon.mesh, 0.025, 0)
+        .into_iter()
+        .filter(|p| inside(p, &data.roi) && in_some_frustum(&cameras, *p))
+        .collect();
+    let (pred_to_gt, gt_to_pred) = if pred.is_empty() {
+        (Vec::new(), vec![f64::INFINITY; data.gt_points.len()])
+    } else {
+        (
+            KdTree::new(&data.gt_points).nearest_distances(&pred),
+            KdTree::new(&pred).nearest_distances(&data.gt_points),
+        )
+    };
+    let f10 = f1_from_distances(&pred_to_gt, &gt_to_pred, 0.10);
+    let f5 = f1_from_distances(&pred_to_gt, &gt_to_pred, 0.05);
+    Ok(Row {
+        scene: data.name,
+        method,
+        views: n,
+        chamfer_m: chamfer_from_distances(&pred_to_gt, &gt_to_pred),
+        f1_10cm: f10.f1,
+        f1_5cm: f5.f1,
+        precision_10cm: f10.precision,
+        recall_10cm: f10.recall,
+        psnr_db: psnrs.iter().sum::<f64>() / psnrs.len().max(1) as f64,
+        seconds,
+        mesh_triangles: recon.mesh.triangles.len(),
+    })
+}
+
+fn inside(p: &[f64; 3], roi: &[[f64; 3]; 2]) -> bool {
+    (0..3).all(|k| p[k] >= roi[0][k] && p[k] <= roi[1][k])
+}

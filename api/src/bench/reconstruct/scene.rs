@@ -1,0 +1,102 @@
+//! A benchmark scene: a synthetic epoch written by `twinvault synth`, read back
+//! as the algorithms see it (images and true poses) with its ground truth.
+
+use std::path::Path;
+
+use anyhow::Context;
+use twinvault_compute::field::PinholeCamera;
+use twinvault_compute::inputs::{camera, decode_rgb};
+use twinvault_compute::reconstruct::InputView;
+use twinvault_ingest::synth::{Scene, SynthConfig, write_scene};
+
+/// Route views synthesised per scene; training subsets are drawn from them and
+/// the rest are held out for PSNR.
+pub const ROUTE_VIEWS: usize = 9;
+
+#[derive(Debug)]
+pub struct BenchScene {
+    pub name: &'static str,
+    pub views: Vec<InputView>,
+    /// Surface samples of the true geometry that some route view saw.
+    pub gt_points: Vec<[f64; 3]>,
+    /// The box the ground truth covers: the reconstruction bounds.
+    pub roi: [[f64; 3]; 2],
+}
+
+/// Writes the scene's first epoch under `dir` and reads it back.
+pub fn synthesise(scene: Scene, dir: &Path, width: u32, height: u32) -> anyhow::Result<BenchScene> {
+    let config = SynthConfig {
+        scene,
+        seed: 0,
+        views: ROUTE_VIEWS,
+        closeups: 0,
+        epochs: vec![0],
+        width,
+        height,
+        point_spacing: 0.025,
+    };
+    let summary = write_scene(&config, dir, &mut |_| {})?;
+    let epoch = dir.join(&summary.epochs[0].dir);
+    let set = twinvault_ingest::cameras::transforms::read(&epoch.join("transforms.json"))?;
+    let mut views = Vec::with_capacity(set.frames.len());
+    for f in &set.frames {
+        let bytes = std::fs::read(&f.image_path)
+            .with_context(|| format!("reading {}", f.image_path.display()))?;
+        let image =
+            decode_rgb(&bytes).map_err(|e| anyhow::anyhow!("{}: {e}", f.image_path.display()))?;
+        let mut k = f.intrinsics;
+        k.width = image.width as u32;
+        k.height = image.height as u32;
+        // The main file holds the true poses; a prior beside it is the GPS guess.
+        let pose = f.reference_pose.unwrap_or(f.pose);
+        let camera = camera(&k, &pose).map_err(|e| anyhow::anyhow!("{}: {e}", f.field))?;
+        views.push(InputView { camera, image });
+    }
+    let cloud = twinvault_ingest::geometry::ply::read_ply_points(&epoch.join("gt/points.ply"))?;
+    let roi = read_roi(&dir.join("scene.json"))?;
+    Ok(BenchScene {
+        name: scene.name(),
+        views,
+        gt_points: cloud.positions,
+        roi,
+    })
+}
+
+fn read_roi(path: &Path) -> anyhow::Result<[[f64; 3]; 2]> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let doc: serde_json::Value = serde_json::from_str(&text)?;
+    serde_json::from_value(doc["points_roi"].clone())
+        .with_context(|| format!("{}: points_roi", path.display()))
+}
+
+/// Evenly spread indices of `n` training views among `total`.
+pub fn training_subset(total: usize, n: usize) -> Vec<usize> {
+    if n <= 1 {
+        return vec![total / 2];
+    }
+    (0..n)
+        .map(|i| (i * (total - 1) + (n - 1) / 2) / (n - 1))
+        .collect()
+}
+
+/// Whether `p` lies in some camera's view, in front of it.
+pub fn in_some_frustum(cameras: &[PinholeCamera], p: [f64; 3]) -> bool {
+    cameras.iter().any(|c| {
+        c.project(p).is_some_and(|(u, v, _)| {
+            u >= 0.0 && v >= 0.0 && u < c.width as f64 && v < c.height as f64
+        })
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn training_subsets_spread_over_the_route() {
+        assert_eq!(training_subset(9, 5), vec![0, 2, 4, 6, 8]);
+        assert_eq!(training_subset(9, 3), vec![0, 4, 8]);
+        assert_eq!(training_subset(9, 2), vec![0, 8]);
+    }
+}

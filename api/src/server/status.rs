@@ -1,0 +1,47 @@
+//! The one place store errors become gRPC statuses, and the helpers that name the
+//! offending request field in a status message.
+
+use tonic::{Code, Status};
+use twinvault_store::StoreError;
+
+/// Maps a store error to the status a client should act on.
+pub(crate) fn from_store(e: StoreError) -> Status {
+    let code = match &e {
+        StoreError::UnknownAsset(_) | StoreError::UnknownRev { .. } => Code::NotFound,
+        StoreError::InvalidInput { .. } | StoreError::Schema(_) => Code::InvalidArgument,
+        StoreError::AssetExists(_) | StoreError::TagExists { .. } => Code::AlreadyExists,
+        StoreError::StaleRef { .. } => Code::Aborted,
+        StoreError::Corrupt { .. }
+        | StoreError::MissingObject(_)
+        | StoreError::Record { .. }
+        | StoreError::DanglingReference { .. }
+        | StoreError::AuditChain { .. } => Code::DataLoss,
+        _ => Code::Internal,
+    };
+    Status::new(code, e.to_string())
+}
+
+/// INVALID_ARGUMENT naming `field`.
+pub(crate) fn invalid(field: &str, reason: impl std::fmt::Display) -> Status {
+    Status::invalid_argument(format!("{field}: {reason}"))
+}
+
+/// A required string field left empty.
+pub(crate) fn required<'a>(field: &str, value: &'a str) -> Result<&'a str, Status> {
+    if value.is_empty() {
+        Err(invalid(field, "required"))
+    } else {
+        Ok(value)
+    }
+}
+
+/// Runs blocking store work off the async workers.
+pub(crate) async fn blocking<T, F>(f: F) -> Result<T, Status>
+where
+    F: FnOnce() -> Result<T, Status> + Send + 'static,
+    T: Send + 'static,
+{
+    tokio::task::spawn_blocking(f)
+        .await
+        .map_err(|e| Status::internal(format!("worker: {e}")))?
+}

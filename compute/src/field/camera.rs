@@ -1,0 +1,114 @@
+//! Pinhole cameras in the internal OpenCV convention and the rays through their
+//! pixels (pixel `(i, j)`'s ray goes through its centre `(i + 0.5, j + 0.5)`).
+
+use twinvault_schema::camera::Matrix4;
+
+/// A pinhole camera: intrinsics in pixels and a camera-to-world pose whose
+/// rotation columns are the camera's right, down and forward axes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PinholeCamera {
+    pub fx: f64,
+    pub fy: f64,
+    pub cx: f64,
+    pub cy: f64,
+    pub width: usize,
+    pub height: usize,
+    pub c2w: Matrix4,
+}
+
+/// A ray `origin + t · dir` with a unit direction.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Ray {
+    pub origin: [f32; 3],
+    pub dir: [f32; 3],
+}
+
+impl PinholeCamera {
+    pub fn centre(&self) -> [f64; 3] {
+        [self.c2w[0][3], self.c2w[1][3], self.c2w[2][3]]
+    }
+
+    /// The ray through the centre of pixel `(i, j)` (column, row).
+    pub fn ray(&self, i: usize, j: usize) -> Ray {
+        self.ray_at(i as f64 + 0.5, j as f64 + 0.5)
+    }
+
+    /// The ray through image point `(u, v)` in pixel units.
+    pub fn ray_at(&self, u: f64, v: f64) -> Ray {
+        let d = [(u - self.cx) / self.fx, (v - self.cy) / self.fy, 1.0];
+        let m = &self.c2w;
+        let mut w = [0.0f64; 3];
+        for (r, out) in w.iter_mut().enumerate() {
+            *out = m[r][0] * d[0] + m[r][1] * d[1] + m[r][2] * d[2];
+        }
+        let n = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
+        let c = self.centre();
+        Ray {
+            origin: [c[0] as f32, c[1] as f32, c[2] as f32],
+            dir: [(w[0] / n) as f32, (w[1] / n) as f32, (w[2] / n) as f32],
+        }
+    }
+
+    /// The camera's forward axis in the world.
+    pub fn forward(&self) -> [f64; 3] {
+        [self.c2w[0][2], self.c2w[1][2], self.c2w[2][2]]
+    }
+
+    /// Projects a world point to `(u, v, z)`: pixel coordinates and depth along
+    /// the forward axis; `None` behind the camera.
+    pub fn project(&self, p: [f64; 3]) -> Option<(f64, f64, f64)> {
+        let c = self.centre();
+        let d = [p[0] - c[0], p[1] - c[1], p[2] - c[2]];
+        let m = &self.c2w;
+        // The rotation's transpose takes world offsets into camera axes.
+        let cam: Vec<f64> = (0..3)
+            .map(|k| m[0][k] * d[0] + m[1][k] * d[1] + m[2][k] * d[2])
+            .collect();
+        (cam[2] > 1e-9).then(|| {
+            (
+                self.fx * cam[0] / cam[2] + self.cx,
+                self.fy * cam[1] / cam[2] + self.cy,
+                cam[2],
+            )
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn identity_camera() -> PinholeCamera {
+        let mut c2w = [[0.0; 4]; 4];
+        for (k, row) in c2w.iter_mut().enumerate() {
+            row[k] = 1.0;
+        }
+        c2w[0][3] = 1.0;
+        PinholeCamera {
+            fx: 100.0,
+            fy: 100.0,
+            cx: 50.0,
+            cy: 40.0,
+            width: 100,
+            height: 80,
+            c2w,
+        }
+    }
+
+    #[test]
+    fn the_ray_of_a_pixel_projects_back_onto_that_pixel() {
+        let cam = identity_camera();
+        let r = cam.ray(12, 70);
+        let p = [
+            f64::from(r.origin[0] + 3.0 * r.dir[0]),
+            f64::from(r.origin[1] + 3.0 * r.dir[1]),
+            f64::from(r.origin[2] + 3.0 * r.dir[2]),
+        ];
+        let (u, v, _) = cam.project(p).unwrap();
+        assert!(
+            (u - 12.5).abs() < 1e-4 && (v - 70.5).abs() < 1e-4,
+            "{u} {v}"
+        );
+        assert!(cam.project([1.0, 0.0, -1.0]).is_none());
+    }
+}

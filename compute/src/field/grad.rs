@@ -1,0 +1,163 @@
+//! Gradient accumulation over the voxels a batch touched, and the sparse Adam
+//! step that updates only those (a dense step would cost the whole grid).
+
+use super::background::{BG_CHANNELS, BgTaps};
+use super::grid::{CHANNELS, Corners, DENSITY, VoxelField};
+
+/// One thread's gradients for a batch.
+#[derive(Debug)]
+pub struct GradBuf {
+    pub grid: Vec<f32>,
+    pub background: Vec<f32>,
+    /// Voxels with a non-zero gradient, each once.
+    pub touched: Vec<u32>,
+    marked: Vec<u64>,
+}
+
+impl GradBuf {
+    pub fn new(voxels: usize, background_cells: usize) -> Self {
+        Self {
+            grid: vec![0.0; voxels * CHANNELS],
+            background: vec![0.0; background_cells * BG_CHANNELS],
+            touched: Vec::new(),
+            marked: vec![0; voxels.div_ceil(64)],
+        }
+    }
+
+    pub fn add_corners(&mut self, corners: &Corners, d_raw: &[f32; CHANNELS]) {
+        for n in 0..8 {
+            let w = corners.weight[n];
+            if w == 0.0 {
+                continue;
+            }
+            let v = corners.voxel[n];
+            self.mark(v);
+            let o = v as usize * CHANNELS;
+            for (g, d) in self.grid[o..o + CHANNELS].iter_mut().zip(d_raw) {
+                *g += w * d;
+            }
+        }
+    }
+
+    /// Adds `d` to the raw density of voxel `v`.
+    pub fn add_density(&mut self, v: u32, d: f32) {
+        self.mark(v);
+        self.grid[v as usize * CHANNELS + DENSITY] += d;
+    }
+
+    pub fn add_background(&mut self, taps: &BgTaps, channel: usize, d: f32) {
+        for (cell, w) in taps.cell.iter().zip(taps.weight) {
+            self.background[*cell as usize * BG_CHANNELS + channel] += w * d;
+        }
+    }
+
+    fn mark(&mut self, v: u32) {
+        let (word, bit) = (v as usize / 64, 1u64 << (v % 64));
+        if self.marked[word] & bit == 0 {
+            self.marked[word] |= bit;
+            self.touched.push(v);
+        }
+    }
+
+    /// Adds `other` into `self` and clears `other`.
+    pub fn absorb(&mut self, other: &mut GradBuf) {
+        for &v in &other.touched {
+            let o = v as usize * CHANNELS;
+            self.mark(v);
+            for c in 0..CHANNELS {
+                self.grid[o + c] += other.grid[o + c];
+            }
+        }
+        for (a, b) in self.background.iter_mut().zip(other.background.iter_mut()) {
+            *a += *b;
+            *b = 0.0;
+        }
+        other.clear();
+    }
+
+    /// Zeroes what the batch touched (cheap: only those voxels).
+    pub fn clear(&mut self) {
+        for &v in &self.touched {
+            let o = v as usize * CHANNELS;
+            self.grid[o..o + CHANNELS].fill(0.0);
+            self.marked[v as usize / 64] = 0;
+        }
+        self.touched.clear();
+        self.background.fill(0.0);
+    }
+}
+
+/// Adam's moments for every parameter; updates are applied to touched voxels only.
+#[derive(Debug)]
+pub struct SparseAdam {
+    pub lr_density: f32,
+    pub lr_colour: f32,
+    pub beta1: f32,
+    pub beta2: f32,
+    m: Vec<f32>,
+    v: Vec<f32>,
+    bg_m: Vec<f32>,
+    bg_v: Vec<f32>,
+    step: i32,
+}
+
+impl SparseAdam {
+    pub fn new(params: usize, bg_params: usize, lr_density: f32, lr_colour: f32) -> Self {
+        Self {
+            lr_density,
+            lr_colour,
+            beta1: 0.9,
+            beta2: 0.99,
+            m: vec![0.0; params],
+            v: vec![0.0; params],
+            bg_m: vec![0.0; bg_params],
+            bg_v: vec![0.0; bg_params],
+            step: 0,
+        }
+    }
+
+    /// One step on the voxels `grads` touched and on the whole background.
+    pub fn step(&mut self, field: &mut VoxelField, bg: &mut [f32], grads: &GradBuf) {
+        self.step += 1;
+        let c1 = 1.0 - self.beta1.powi(self.step);
+        let c2 = 1.0 - self.beta2.powi(self.step);
+        let (b1, b2) = (self.beta1, self.beta2);
+        let update = |p: &mut f32, m: &mut f32, v: &mut f32, g: f32, lr: f32| {
+            if !g.is_finite() {
+                return;
+            }
+            *m = b1 * *m + (1.0 - b1) * g;
+            *v = b2 * *v + (1.0 - b2) * g * g;
+            // A tiny epsilon: density gradients start near 1e-10 (softplus at a low
+            // initial opacity), and a larger one would freeze them.
+            *p -= lr * (*m / c1) / ((*v / c2).sqrt() + 1e-15);
+        };
+        for &vox in &grads.touched {
+            let o = vox as usize * CHANNELS;
+            for c in 0..CHANNELS {
+                let lr = if c == DENSITY {
+                    self.lr_density
+                } else {
+                    self.lr_colour
+                };
+                let i = o + c;
+                update(
+                    &mut field.grid.data[i],
+                    &mut self.m[i],
+                    &mut self.v[i],
+                    grads.grid[i],
+                    lr,
+                );
+            }
+        }
+        for (i, p) in bg.iter_mut().enumerate() {
+            update(
+                p,
+                &mut self.bg_m[i],
+                &mut self.bg_v[i],
+                grads.background[i],
+                self.lr_colour,
+            );
+        }
+    }
+}

@@ -1,0 +1,29 @@
+//! The voxel radiance field: trilinear density and colour, volume rendering
+//! (seed equation 5) with its analytic gradients, and training (equation 8).
+
+mod background;
+mod camera;
+mod grad;
+mod grid;
+mod occupancy;
+mod priors;
+mod regularize;
+mod render;
+mod train;
+
+pub use background::{BG_CHANNELS, Background};
+pub use camera::{PinholeCamera, Ray};
+pub use grad::{GradBuf, SparseAdam};
+pub use grid::{AUX, CHANNELS, Corners, DENSITY, VoxelField, sigmoid, softplus};
+pub use occupancy::Occupancy;
+pub use priors::{GeometryPriors, LinePrior, PlanePrior};
+pub use render::{
+    RayGradient, RayOutput, RayScratch, RenderSettings, backward_ray, point, render_ray,
+};
+pub use train::{
+    StageConfig, TrainConfig, TrainError, TrainProgress, TrainView, TrainedField, settings_for,
+    train,
+};
+
+#[cfg(test)]
+mod tests;

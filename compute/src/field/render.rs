@@ -1,0 +1,186 @@
+//! Volume rendering of seed equation 5 in its discrete form, with early ray
+//! termination and empty-space skipping, and its exact backward pass.
+//!
+//! With αᵢ = 1 − exp(−σᵢδ), Tᵢ = Πⱼ₍ⱼ₍ᵢ₎ (1 − αⱼ) and wᵢ = Tᵢαᵢ, a ray's value is
+//! C = Σ wᵢ vᵢ + T_N · background. Its derivative is
+//! ∂C/∂σᵢ = δ · (Tᵢ(1 − αᵢ)vᵢ − Sᵢ), Sᵢ the part of C after sample i, which needs
+//! no division and so stays finite when a sample is opaque.
+
+use super::background::{BG_CHANNELS, Background, BgTaps};
+use super::camera::Ray;
+use super::grad::GradBuf;
+use super::grid::{AUX, CHANNELS, Corners, DENSITY, VoxelField, sigmoid};
+use super::occupancy::Occupancy;
+
+/// Values composited along a ray: RGB, auxiliary luminance and depth.
+const VALUES: usize = 5;
+
+/// How rays are marched.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RenderSettings {
+    /// Distance between samples, metres (about half a voxel).
+    pub step: f32,
+    /// Nothing closer to the camera than this is sampled, metres.
+    pub near: f32,
+    /// A ray stops once less than this much light gets through.
+    pub min_transmittance: f32,
+}
+
+/// One sample kept for the backward pass.
+#[derive(Clone, Copy, Debug)]
+struct SampleRecord {
+    t: f32,
+    corners: Corners,
+    colour: [f32; 4],
+    raw_density: f32,
+    alpha: f32,
+    transmittance: f32,
+}
+
+/// What a ray rendered.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RayOutput {
+    pub rgb: [f32; 3],
+    pub aux: f32,
+    /// Expected termination distance, metres (the exit distance for what
+    /// reaches the background).
+    pub depth: f32,
+    /// 1 − the light that reaches the background.
+    pub opacity: f32,
+    /// Samples taken (for the cost of a pass).
+    pub samples: u32,
+}
+
+/// Loss gradients with respect to a ray's outputs.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RayGradient {
+    pub rgb: [f32; 3],
+    pub aux: f32,
+    pub depth: f32,
+    /// ∂L/∂σ added at every sample: the ‖σ‖₁ term of equation 8.
+    pub sparsity: f32,
+}
+
+/// Per-thread storage reused between rays.
+#[derive(Debug, Default)]
+pub struct RayScratch {
+    samples: Vec<SampleRecord>,
+    background: Option<(BgTaps, [f32; BG_CHANNELS], f32, f32)>,
+}
+
+/// Renders one ray; `offset` in [0, 1) shifts the samples (stratified jitter).
+pub fn render_ray(
+    field: &VoxelField,
+    background: &Background,
+    occupancy: Option<&Occupancy>,
+    ray: &Ray,
+    settings: &RenderSettings,
+    offset: f32,
+    scratch: &mut RayScratch,
+) -> RayOutput {
+    scratch.samples.clear();
+    let mut out = RayOutput::default();
+    let mut transmittance = 1.0f32;
+    let mut acc = [0f32; VALUES];
+    let (t_enter, t_exit) = field
+        .ray_box(ray.origin, ray.dir)
+        .map_or((0.0, 0.0), |(a, b)| (a.max(settings.near), b));
+    let mut t = t_enter + offset * settings.step;
+    while t < t_exit && transmittance > settings.min_transmittance {
+        let p = point(ray, t);
+        t += settings.step;
+        if occupancy.is_some_and(|o| !o.is_occupied(p)) {
+            continue;
+        }
+        let Some(corners) = field.corners(p) else {
+            continue;
+        };
+        let raw = field.interpolate(&corners);
+        out.samples += 1;
+        let sigma = field.sigma(raw[DENSITY]);
+        let alpha = 1.0 - (-sigma * settings.step).exp();
+        if alpha < 1e-6 {
+            continue;
+        }
+        let colour = [
+            sigmoid(raw[1]),
+            sigmoid(raw[2]),
+            sigmoid(raw[3]),
+            sigmoid(raw[AUX]),
+        ];
+        let w = transmittance * alpha;
+        let ts = t - settings.step;
+        for c in 0..4 {
+            acc[c] += w * colour[c];
+        }
+        acc[4] += w * ts;
+        scratch.samples.push(SampleRecord {
+            t: ts,
+            corners,
+            colour,
+            raw_density: raw[DENSITY],
+            alpha,
+            transmittance,
+        });
+        transmittance *= 1.0 - alpha;
+    }
+    let taps = background.taps(ray.dir);
+    let bg = background.colour(&taps);
+    let t_far = t_exit.max(t_enter);
+    for c in 0..4 {
+        acc[c] += transmittance * bg[c];
+    }
+    acc[4] += transmittance * t_far;
+    scratch.background = Some((taps, bg, transmittance, t_far));
+    out.rgb = [acc[0], acc[1], acc[2]];
+    out.aux = acc[3];
+    out.depth = acc[4];
+    out.opacity = 1.0 - transmittance;
+    out
+}
+
+/// Adds the gradient of the last ray `render_ray` drew with `scratch` to `grads`.
+pub fn backward_ray(
+    field: &VoxelField,
+    settings: &RenderSettings,
+    scratch: &RayScratch,
+    grad: &RayGradient,
+    grads: &mut GradBuf,
+) {
+    let g = [grad.rgb[0], grad.rgb[1], grad.rgb[2], grad.aux, grad.depth];
+    let (taps, bg, t_final, t_far) = scratch.background.expect("render_ray ran first");
+    // The background's share of the ray and its own gradient.
+    let mut suffix = [0f32; VALUES];
+    for c in 0..4 {
+        suffix[c] = t_final * bg[c];
+        let d = g[c] * t_final * bg[c] * (1.0 - bg[c]);
+        grads.add_background(&taps, c, d);
+    }
+    suffix[4] = t_final * t_far;
+    let delta = settings.step;
+    for s in scratch.samples.iter().rev() {
+        let values = [s.colour[0], s.colour[1], s.colour[2], s.colour[3], s.t];
+        let keep = s.transmittance * (1.0 - s.alpha);
+        let mut d_sigma = grad.sparsity;
+        for c in 0..VALUES {
+            d_sigma += delta * g[c] * (keep * values[c] - suffix[c]);
+        }
+        let w = s.transmittance * s.alpha;
+        let mut d_raw = [0f32; CHANNELS];
+        d_raw[DENSITY] = d_sigma * sigmoid(s.raw_density + field.density_shift);
+        for c in 0..4 {
+            d_raw[1 + c] = g[c] * w * s.colour[c] * (1.0 - s.colour[c]);
+            suffix[c] += w * values[c];
+        }
+        suffix[4] += w * s.t;
+        grads.add_corners(&s.corners, &d_raw);
+    }
+}
+
+pub fn point(ray: &Ray, t: f32) -> [f32; 3] {
+    [
+        ray.origin[0] + t * ray.dir[0],
+        ray.origin[1] + t * ray.dir[1],
+        ray.origin[2] + t * ray.dir[2],
+    ]
+}

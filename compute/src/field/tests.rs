@@ -1,0 +1,217 @@
+//! The backward pass against finite differences of the forward pass.
+
+use super::*;
+
+fn small_field() -> (VoxelField, Background) {
+    let mut f = VoxelField::empty([6, 5, 7], [0.0, 0.0, 0.0], 0.2, 0.05);
+    // Deterministic, varied raw values.
+    for (i, v) in f.grid.data.iter_mut().enumerate() {
+        *v = ((i * 7919 % 101) as f32 / 101.0 - 0.5) * 3.0;
+    }
+    let mut bg = Background::new(8, 4);
+    for (i, v) in bg.data.iter_mut().enumerate() {
+        *v = ((i * 31 % 17) as f32 / 17.0 - 0.5) * 2.0;
+    }
+    (f, bg)
+}
+
+fn loss(f: &VoxelField, bg: &Background, ray: &Ray, s: &RenderSettings, g: &RayGradient) -> f32 {
+    let mut scratch = RayScratch::default();
+    let o = render_ray(f, bg, None, ray, s, 0.3, &mut scratch);
+    let mut l = 0.0;
+    for c in 0..3 {
+        l += g.rgb[c] * o.rgb[c];
+    }
+    l + g.aux * o.aux + g.depth * o.depth
+}
+
+#[test]
+fn analytic_gradients_match_finite_differences() {
+    let (field, bg) = small_field();
+    let ray = Ray {
+        origin: [-0.5, 0.3, 0.2],
+        dir: normalise([1.0, 0.45, 0.6]),
+    };
+    let s = RenderSettings {
+        step: 0.07,
+        near: 0.0,
+        min_transmittance: 0.0,
+    };
+    let g = RayGradient {
+        rgb: [0.7, -0.4, 0.2],
+        aux: 0.5,
+        depth: 0.3,
+        sparsity: 0.0,
+    };
+    let mut scratch = RayScratch::default();
+    let out = render_ray(&field, &bg, None, &ray, &s, 0.3, &mut scratch);
+    assert!(out.samples > 10, "the ray crosses the box");
+    let mut grads = GradBuf::new(field.grid.voxel_count(), bg.width * bg.height);
+    backward_ray(&field, &s, &scratch, &g, &mut grads);
+    assert!(grads.touched.len() > 20);
+    let mut checked = 0;
+    for &v in grads.touched.iter() {
+        for c in 0..CHANNELS {
+            let i = v as usize * CHANNELS + c;
+            let h = 1e-2;
+            let (mut a, mut b) = (field.clone(), field.clone());
+            a.grid.data[i] += h;
+            b.grid.data[i] -= h;
+            let fd = (loss(&a, &bg, &ray, &s, &g) - loss(&b, &bg, &ray, &s, &g)) / (2.0 * h);
+            let an = grads.grid[i];
+            assert!(
+                (fd - an).abs() <= 2e-3 + 0.03 * fd.abs(),
+                "voxel {v} ch {c}: fd {fd} analytic {an}"
+            );
+            checked += 1;
+        }
+    }
+    for i in 0..bg.data.len() {
+        let h = 1e-2;
+        let (mut a, mut b) = (bg.clone(), bg.clone());
+        a.data[i] += h;
+        b.data[i] -= h;
+        let fd = (loss(&field, &a, &ray, &s, &g) - loss(&field, &b, &ray, &s, &g)) / (2.0 * h);
+        assert!(
+            (fd - grads.background[i]).abs() <= 2e-3 + 0.03 * fd.abs(),
+            "bg {i}"
+        );
+    }
+    assert!(checked > 50);
+}
+
+#[test]
+fn an_empty_field_shows_the_background_and_an_opaque_one_stops_rays() {
+    let (mut field, bg) = small_field();
+    let ray = Ray {
+        origin: [-0.5, 0.3, 0.2],
+        dir: normalise([1.0, 0.45, 0.6]),
+    };
+    let s = RenderSettings {
+        step: 0.05,
+        near: 0.0,
+        min_transmittance: 1e-4,
+    };
+    field
+        .grid
+        .data
+        .iter_mut()
+        .step_by(CHANNELS)
+        .for_each(|v| *v = -40.0);
+    let mut scratch = RayScratch::default();
+    let empty = render_ray(&field, &bg, None, &ray, &s, 0.5, &mut scratch);
+    assert!(empty.opacity < 1e-3);
+    let bgc = bg.colour(&bg.taps(ray.dir));
+    assert!((empty.rgb[0] - bgc[0]).abs() < 1e-3);
+    field
+        .grid
+        .data
+        .iter_mut()
+        .step_by(CHANNELS)
+        .for_each(|v| *v = 200.0);
+    let full = render_ray(&field, &bg, None, &ray, &s, 0.5, &mut scratch);
+    assert!(full.opacity > 0.999);
+    assert!(
+        full.samples < 5,
+        "early termination after {} samples",
+        full.samples
+    );
+}
+
+fn normalise(v: [f32; 3]) -> [f32; 3] {
+    let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    v.map(|x| x / n)
+}
+
+/// A camera at `centre` looking along +x (OpenCV axes: right = −y... any
+/// right-handed frame with forward +x).
+fn camera_looking_along_x(centre: [f64; 3], size: usize) -> PinholeCamera {
+    let c2w = [
+        [0.0, 0.0, 1.0, centre[0]],
+        [-1.0, 0.0, 0.0, centre[1]],
+        [0.0, -1.0, 0.0, centre[2]],
+        [0.0, 0.0, 0.0, 1.0],
+    ];
+    let f = size as f64;
+    PinholeCamera {
+        fx: f,
+        fy: f,
+        cx: f / 2.0,
+        cy: f / 2.0,
+        width: size,
+        height: size,
+        c2w,
+    }
+}
+
+/// Three views of a striped wall at x = 0, one metre ahead: only a surface
+/// there explains all three (a background map cannot, as each view sees a
+/// stripe in a different direction).
+#[test]
+fn training_grows_density_where_the_views_agree_on_a_surface() {
+    let size = 24;
+    let stripe = |y: f32, z: f32| {
+        if ((y * 4.0).floor() as i32 + (z * 4.0).floor() as i32) % 2 == 0 {
+            [0.9, 0.2, 0.1]
+        } else {
+            [0.1, 0.3, 0.9]
+        }
+    };
+    let views: Vec<TrainView> = [[-1.0, 0.0, 0.0], [-1.0, 0.3, 0.1], [-1.0, -0.3, -0.1]]
+        .iter()
+        .map(|&c| {
+            let camera = camera_looking_along_x(c, size);
+            let rgb: Vec<[f32; 3]> = (0..size * size)
+                .map(|k| {
+                    let r = camera.ray(k % size, k / size);
+                    let t = -r.origin[0] / r.dir[0];
+                    stripe(r.origin[1] + t * r.dir[1], r.origin[2] + t * r.dir[2])
+                })
+                .collect();
+            let aux = rgb
+                .iter()
+                .map(|c| c[0] * 0.3 + c[1] * 0.6 + c[2] * 0.1)
+                .collect();
+            TrainView {
+                camera,
+                rgb,
+                aux,
+                sampling: vec![1.0; size * size],
+            }
+        })
+        .collect();
+    let mut config = TrainConfig {
+        bounds: [[-0.5, -1.0, -1.0], [0.6, 1.0, 1.0]],
+        ..TrainConfig::default()
+    };
+    config.coarse = StageConfig {
+        voxel_size: 0.1,
+        iterations: 300,
+        rays_per_batch: 512,
+        ..config.coarse
+    };
+    config.fine = StageConfig {
+        voxel_size: 0.05,
+        iterations: 100,
+        rays_per_batch: 512,
+        ..config.fine
+    };
+    let mut last = None;
+    let trained = train(&views, &config, &mut |p| last = Some(p)).unwrap();
+    assert!(trained.final_mse < 5e-3, "mse {}", trained.final_mse);
+    let p = last.unwrap();
+    assert_eq!((p.stage, p.iteration), ("fine", 100));
+    let mut scratch = RayScratch::default();
+    let centre = views[0].camera.ray(size / 2, size / 2);
+    let out = render_ray(
+        &trained.field,
+        &trained.background,
+        None,
+        &centre,
+        &trained.settings,
+        0.5,
+        &mut scratch,
+    );
+    assert!(out.opacity > 0.8, "opacity {}", out.opacity);
+    assert!((out.depth - 1.0).abs() < 0.15, "depth {}", out.depth);
+}

@@ -1,0 +1,403 @@
+//! Training the field on posed images: seed equation 8, the sum of L_rgb,
+//! γ_plane·L_plane, γ_line·L_line and γ_sparse·‖σ‖₁, coarse to fine, rays drawn
+//! from the equation-4 distribution, both cores through rayon.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+
+use super::background::Background;
+use super::camera::PinholeCamera;
+use super::grad::{GradBuf, SparseAdam};
+use super::grid::VoxelField;
+use super::occupancy::Occupancy;
+use super::priors::{GeometryPriors, add_line_loss, add_plane_loss};
+use super::regularize::add_total_variation;
+use super::render::{RayGradient, RayScratch, RenderSettings, backward_ray, render_ray};
+use crate::freq::RaySampler;
+
+/// One training image: its camera, its colours, the auxiliary luminance the
+/// geometry is also fitted to, and the weight of each pixel as a ray.
+#[derive(Clone, Debug)]
+pub struct TrainView {
+    pub camera: PinholeCamera,
+    /// Row-major RGB in [0, 1].
+    pub rgb: Vec<[f32; 3]>,
+    /// Row-major, in [0, 1]: the frequency-enhanced (or equalised) luminance.
+    pub aux: Vec<f32>,
+    /// Row-major ray-sampling weights (saliency, or all equal).
+    pub sampling: Vec<f32>,
+}
+
+/// One stage of coarse-to-fine training.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StageConfig {
+    pub voxel_size: f64,
+    pub iterations: usize,
+    pub rays_per_batch: usize,
+    pub lr_density: f32,
+    pub lr_colour: f32,
+}
+
+/// Everything training depends on; the same config and views give the same field.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrainConfig {
+    /// World box reconstructed, metres: (min corner, max corner).
+    pub bounds: [[f64; 3]; 2],
+    pub coarse: StageConfig,
+    pub fine: StageConfig,
+    /// Weight of the auxiliary-luminance term inside L_rgb.
+    pub aux_weight: f32,
+    /// γ_plane of equation 8 (0 switches the plane prior off).
+    pub gamma_plane: f32,
+    /// γ_line of equation 8 (0 switches the line prior off).
+    pub gamma_line: f32,
+    /// γ_sparse of equation 8: the ‖σ‖₁ weight per sample.
+    pub gamma_sparse: f32,
+    /// Total-variation weight on the touched voxels' raw density.
+    pub tv_density: f32,
+    /// Opacity of one voxel of the initial field.
+    pub alpha_init: f32,
+    pub near: f32,
+    pub seed: u64,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        Self {
+            bounds: [[-1.0; 3], [1.0; 3]],
+            coarse: StageConfig {
+                voxel_size: 0.2,
+                iterations: 600,
+                rays_per_batch: 4096,
+                lr_density: 0.1,
+                lr_colour: 0.1,
+            },
+            fine: StageConfig {
+                voxel_size: 0.1,
+                iterations: 900,
+                rays_per_batch: 4096,
+                lr_density: 0.08,
+                lr_colour: 0.08,
+            },
+            aux_weight: 1.0,
+            gamma_plane: 0.02,
+            gamma_line: 0.02,
+            gamma_sparse: 1e-4,
+            tv_density: 0.0,
+            alpha_init: 1e-4,
+            near: 0.2,
+            seed: 0,
+        }
+    }
+}
+
+/// Reported every few iterations.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrainProgress {
+    /// "coarse" or "fine".
+    pub stage: &'static str,
+    pub iteration: usize,
+    pub iterations: usize,
+    /// Mean squared RGB error of the last batch.
+    pub mse: f32,
+}
+
+/// What training produced.
+#[derive(Clone, Debug)]
+pub struct TrainedField {
+    pub field: VoxelField,
+    pub background: Background,
+    pub settings: RenderSettings,
+    /// Mean squared RGB error of the last batch of each stage.
+    pub final_mse: f32,
+    /// Plane and line prior points used by the fine stage.
+    pub plane_points: usize,
+    pub line_points: usize,
+}
+
+/// Errors training can meet; the caller names the epoch.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum TrainError {
+    #[error("no training view")]
+    NoViews,
+    #[error("view {0}: {1}")]
+    BadView(usize, String),
+    #[error("bounds {0:?} are empty or not finite")]
+    BadBounds([[f64; 3]; 2]),
+    #[error("no training ray crosses the reconstruction bounds: the cameras do not see them")]
+    NoRayHitsBounds,
+    #[error("training diverged: the field holds non-finite values")]
+    NonFinite,
+}
+
+/// Trains a field on `views`, coarse then fine.
+pub fn train(
+    views: &[TrainView],
+    config: &TrainConfig,
+    progress: &mut dyn FnMut(TrainProgress),
+) -> Result<TrainedField, TrainError> {
+    check_inputs(views, config)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+    let weights: Vec<f32> = views
+        .iter()
+        .flat_map(|v| v.sampling.iter().copied())
+        .collect();
+    let sampler = RaySampler::new(&weights);
+    let offsets: Vec<usize> = views
+        .iter()
+        .scan(0, |acc, v| {
+            let o = *acc;
+            *acc += v.rgb.len();
+            Some(o)
+        })
+        .collect();
+
+    let [lo, hi] = config.bounds;
+    let c = config.coarse.voxel_size;
+    let dims = [0, 1, 2].map(|k| (((hi[k] - lo[k]) / c).ceil() as usize).max(2));
+    let mut field = VoxelField::empty(dims, lo, c, config.alpha_init);
+    let mut background = Background::new(32, 16);
+    let mut stage = Stage {
+        views,
+        sampler: &sampler,
+        offsets: &offsets,
+        config,
+    };
+    let coarse_settings = settings_for(&field, config);
+    if !any_ray_hits(views, &field, &coarse_settings) {
+        return Err(TrainError::NoRayHitsBounds);
+    }
+    let mse_coarse = stage.run(
+        "coarse",
+        &config.coarse,
+        &mut field,
+        &mut background,
+        None,
+        &mut rng,
+        progress,
+    );
+
+    let priors = if config.gamma_plane > 0.0 || config.gamma_line > 0.0 {
+        GeometryPriors::from_coarse(&field, &background, views, &coarse_settings)
+    } else {
+        GeometryPriors::default()
+    };
+    let mut fine = field.resample(config.fine.voxel_size);
+    let fine_settings = settings_for(&fine, config);
+    let occupancy = Occupancy::from_field(&fine, 4, fine.voxel_size(), 1e-4);
+    eprintln!("occupancy {:.3}", occupancy.fraction());
+    let mse_fine = stage.run(
+        "fine",
+        &config.fine,
+        &mut fine,
+        &mut background,
+        Some((&occupancy, &priors)),
+        &mut rng,
+        progress,
+    );
+    if fine
+        .grid
+        .data
+        .iter()
+        .chain(&background.data)
+        .any(|v| !v.is_finite())
+    {
+        return Err(TrainError::NonFinite);
+    }
+    Ok(TrainedField {
+        field: fine,
+        background,
+        settings: fine_settings,
+        final_mse: if config.fine.iterations > 0 {
+            mse_fine
+        } else {
+            mse_coarse
+        },
+        plane_points: priors.plane.len(),
+        line_points: priors.line.len(),
+    })
+}
+
+/// Half-voxel steps, as DVGO and Plenoxels march.
+pub fn settings_for(field: &VoxelField, config: &TrainConfig) -> RenderSettings {
+    RenderSettings {
+        step: 0.5 * field.voxel_size(),
+        near: config.near,
+        min_transmittance: 1e-3,
+    }
+}
+
+struct Stage<'a> {
+    views: &'a [TrainView],
+    sampler: &'a RaySampler,
+    offsets: &'a [usize],
+    config: &'a TrainConfig,
+}
+
+impl Stage<'_> {
+    #[allow(clippy::too_many_arguments)]
+    fn run(
+        &mut self,
+        name: &'static str,
+        stage: &StageConfig,
+        field: &mut VoxelField,
+        background: &mut Background,
+        fine: Option<(&Occupancy, &GeometryPriors)>,
+        rng: &mut ChaCha8Rng,
+        progress: &mut dyn FnMut(TrainProgress),
+    ) -> f32 {
+        let settings = settings_for(field, self.config);
+        let threads = rayon::current_num_threads().max(1);
+        let cells = background.width * background.height;
+        let mut bufs: Vec<GradBuf> = (0..threads)
+            .map(|_| GradBuf::new(field.grid.voxel_count(), cells))
+            .collect();
+        let mut adam = SparseAdam::new(
+            field.grid.data.len(),
+            background.data.len(),
+            stage.lr_density,
+            stage.lr_colour,
+        );
+        let mut mse = 0.0;
+        let sparsity = self.config.gamma_sparse;
+        for it in 0..stage.iterations {
+            // Draws happen on one thread so the batch is the same for any thread count.
+            let batch: Vec<(usize, f32)> = (0..stage.rays_per_batch)
+                .map(|_| (self.sampler.sample(rng), rng.gen_range(0.0..1.0)))
+                .collect();
+            let chunk = batch.len().div_ceil(threads);
+            let occupancy = fine.map(|f| f.0);
+            let scale = 1.0 / batch.len() as f32;
+            let (field_ref, bg_ref) = (&*field, &*background);
+            let errors: Vec<f32> = bufs
+                .par_iter_mut()
+                .zip(batch.par_chunks(chunk))
+                .map(|(buf, rays)| {
+                    let mut scratch = RayScratch::default();
+                    let mut err = 0.0;
+                    for &(pixel, offset) in rays {
+                        let (v, p) = self.locate(pixel);
+                        let view = &self.views[v];
+                        let ray = view
+                            .camera
+                            .ray(p % view.camera.width, p / view.camera.width);
+                        let out = render_ray(
+                            field_ref,
+                            bg_ref,
+                            occupancy,
+                            &ray,
+                            &settings,
+                            offset,
+                            &mut scratch,
+                        );
+                        let target = view.rgb[p];
+                        let mut g = RayGradient {
+                            sparsity: sparsity * scale,
+                            ..RayGradient::default()
+                        };
+                        for ((gc, o), t) in g.rgb.iter_mut().zip(out.rgb).zip(target) {
+                            let d = o - t;
+                            err += d * d;
+                            *gc = 2.0 * d * scale;
+                        }
+                        let da = out.aux - view.aux[p];
+                        g.aux = 2.0 * self.config.aux_weight * da * scale;
+                        backward_ray(field_ref, &settings, &scratch, &g, buf);
+                    }
+                    err
+                })
+                .collect();
+            // Deterministic merge order: buffer 0 absorbs the others in turn.
+            let (first, rest) = bufs.split_first_mut().expect("at least one buffer");
+            for b in rest {
+                first.absorb(b);
+            }
+            add_total_variation(field, first, self.config.tv_density);
+            if let Some((_, priors)) = fine {
+                add_plane_loss(field, &priors.plane, self.config.gamma_plane, first);
+                add_line_loss(
+                    field,
+                    background,
+                    &priors.line,
+                    &settings,
+                    self.config.gamma_line,
+                    first,
+                );
+            }
+            adam.step(field, &mut background.data, first);
+            first.clear();
+            mse = errors.iter().sum::<f32>() / (3 * batch.len()) as f32;
+            if it % 25 == 0 || it + 1 == stage.iterations {
+                progress(TrainProgress {
+                    stage: name,
+                    iteration: it + 1,
+                    iterations: stage.iterations,
+                    mse,
+                });
+            }
+        }
+        mse
+    }
+
+    /// (view, pixel within the view) of a global pixel index.
+    fn locate(&self, pixel: usize) -> (usize, usize) {
+        let v = self.offsets.partition_point(|&o| o <= pixel) - 1;
+        (v, pixel - self.offsets[v])
+    }
+}
+
+fn check_inputs(views: &[TrainView], config: &TrainConfig) -> Result<(), TrainError> {
+    if views.is_empty() {
+        return Err(TrainError::NoViews);
+    }
+    let [lo, hi] = config.bounds;
+    if (0..3).any(|k| !(lo[k].is_finite() && hi[k].is_finite() && hi[k] > lo[k])) {
+        return Err(TrainError::BadBounds(config.bounds));
+    }
+    for (i, v) in views.iter().enumerate() {
+        let n = v.camera.width * v.camera.height;
+        if n == 0 || v.rgb.len() != n || v.aux.len() != n || v.sampling.len() != n {
+            return Err(TrainError::BadView(
+                i,
+                format!(
+                    "{n} pixels but {} colours, {} aux, {} weights",
+                    v.rgb.len(),
+                    v.aux.len(),
+                    v.sampling.len()
+                ),
+            ));
+        }
+        if v.rgb
+            .iter()
+            .flatten()
+            .chain(&v.aux)
+            .chain(&v.sampling)
+            .any(|x| !x.is_finite())
+        {
+            return Err(TrainError::BadView(i, "holds non-finite values".into()));
+        }
+        if v.sampling.iter().all(|w| *w <= 0.0) {
+            return Err(TrainError::BadView(
+                i,
+                "every sampling weight is zero".into(),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Whether some pixel ray of some view (on a coarse lattice) meets the box.
+fn any_ray_hits(views: &[TrainView], field: &VoxelField, settings: &RenderSettings) -> bool {
+    views.iter().any(|v| {
+        let c = &v.camera;
+        (0..c.height).step_by(4).any(|j| {
+            (0..c.width).step_by(4).any(|i| {
+                let r = c.ray(i, j);
+                field
+                    .ray_box(r.origin, r.dir)
+                    .is_some_and(|(a, b)| b > a.max(settings.near))
+            })
+        })
+    })
+}

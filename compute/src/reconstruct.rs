@@ -1,0 +1,168 @@
+//! The initial twin from a few posed views (seed §3.1): images enhanced in the
+//! frequency domain, rays drawn by saliency, the field trained with geometric
+//! priors, and its surface extracted. Each contribution can be switched off
+//! for the ablations of Table 1.
+
+use twinvault_schema::Mesh;
+
+use crate::field::{
+    DENSITY, PinholeCamera, RayScratch, TrainConfig, TrainError, TrainProgress, TrainView,
+    TrainedField, VoxelField, render_ray,
+};
+use crate::freq::{EnhanceConfig, ImageF32, SaliencyConfig, enhance, histogram_equalize, saliency};
+use crate::mesh::marching_cubes;
+
+/// Which of the seed's contributions run, and their parameters.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReconstructOptions {
+    /// Equations 1–3 on; off: histogram equalisation instead (`--no-freq`).
+    pub frequency_enhancement: bool,
+    /// Equation-4 saliency sampling on; off: every pixel equally likely (`--uniform-sampling`).
+    pub saliency_sampling: bool,
+    /// L_plane and L_line on (`--no-geo` sets both weights to zero).
+    pub geometric_priors: bool,
+    pub enhance: EnhanceConfig,
+    pub saliency: SaliencyConfig,
+    pub train: TrainConfig,
+    /// Opacity over one voxel at which the surface is extracted.
+    pub surface_alpha: f32,
+}
+
+impl Default for ReconstructOptions {
+    fn default() -> Self {
+        Self {
+            frequency_enhancement: true,
+            saliency_sampling: true,
+            geometric_priors: true,
+            enhance: EnhanceConfig::default(),
+            saliency: SaliencyConfig::default(),
+            train: TrainConfig::default(),
+            surface_alpha: 0.5,
+        }
+    }
+}
+
+/// One input image and its camera (RGB, values in [0, 1]).
+#[derive(Clone, Debug)]
+pub struct InputView {
+    pub camera: PinholeCamera,
+    pub image: ImageF32,
+}
+
+/// The trained field and its surface.
+#[derive(Debug)]
+pub struct Reconstruction {
+    pub trained: TrainedField,
+    pub mesh: Mesh,
+}
+
+/// Turns input images into training views: the auxiliary luminance and the
+/// sampling weights follow the options.
+pub fn prepare_views(inputs: &[InputView], options: &ReconstructOptions) -> Vec<TrainView> {
+    inputs
+        .iter()
+        .map(|v| {
+            let rgb: Vec<[f32; 3]> = v
+                .image
+                .data
+                .chunks_exact(v.image.channels)
+                .map(|p| {
+                    if p.len() >= 3 {
+                        [p[0], p[1], p[2]]
+                    } else {
+                        [p[0]; 3]
+                    }
+                })
+                .collect();
+            let processed = if options.frequency_enhancement {
+                enhance(&v.image, &options.enhance)
+            } else {
+                histogram_equalize(&v.image)
+            };
+            let sampling = if options.saliency_sampling {
+                saliency(&processed, &options.saliency)
+            } else {
+                vec![1.0; rgb.len()]
+            };
+            TrainView {
+                camera: v.camera,
+                rgb,
+                aux: processed.luminance(),
+                sampling,
+            }
+        })
+        .collect()
+}
+
+/// Trains the field and extracts its surface.
+pub fn reconstruct(
+    inputs: &[InputView],
+    options: &ReconstructOptions,
+    progress: &mut dyn FnMut(TrainProgress),
+) -> Result<Reconstruction, TrainError> {
+    let views = prepare_views(inputs, options);
+    let mut config = options.train.clone();
+    if !options.geometric_priors {
+        config.gamma_plane = 0.0;
+        config.gamma_line = 0.0;
+    }
+    let trained = crate::field::train(&views, &config, progress)?;
+    let mesh = surface(&trained.field, options.surface_alpha);
+    Ok(Reconstruction { trained, mesh })
+}
+
+/// The isosurface where one voxel's opacity reaches `alpha`.
+pub fn surface(field: &VoxelField, alpha: f32) -> Mesh {
+    let sigma = -(1.0 - alpha).ln() / field.voxel_size();
+    // softplus(raw + shift) = σ  ⇔  raw = ln(e^σ − 1) − shift.
+    let level = sigma.exp_m1().ln() - field.density_shift;
+    marching_cubes(&field.grid, DENSITY, level)
+}
+
+/// A rendered view: RGB image, depth (metres along the ray) and opacity.
+#[derive(Clone, Debug)]
+pub struct RenderedView {
+    pub image: ImageF32,
+    pub depth: Vec<f32>,
+    pub opacity: Vec<f32>,
+}
+
+/// Renders the trained field from `camera`, rows in parallel.
+pub fn render_view(trained: &TrainedField, camera: &PinholeCamera) -> RenderedView {
+    use rayon::prelude::*;
+    let (w, h) = (camera.width, camera.height);
+    let rows: Vec<Vec<([f32; 3], f32, f32)>> = (0..h)
+        .into_par_iter()
+        .map(|j| {
+            let mut scratch = RayScratch::default();
+            (0..w)
+                .map(|i| {
+                    let ray = camera.ray(i, j);
+                    let o = render_ray(
+                        &trained.field,
+                        &trained.background,
+                        None,
+                        &ray,
+                        &trained.settings,
+                        0.5,
+                        &mut scratch,
+                    );
+                    (o.rgb, o.depth, o.opacity)
+                })
+                .collect()
+        })
+        .collect();
+    let mut image = ImageF32::filled(w, h, 3, 0.0);
+    let mut depth = Vec::with_capacity(w * h);
+    let mut opacity = Vec::with_capacity(w * h);
+    for (k, (rgb, d, a)) in rows.into_iter().flatten().enumerate() {
+        image.data[k * 3..k * 3 + 3].copy_from_slice(&rgb.map(|c| c.clamp(0.0, 1.0)));
+        depth.push(d);
+        opacity.push(a);
+    }
+    RenderedView {
+        image,
+        depth,
+        opacity,
+    }
+}

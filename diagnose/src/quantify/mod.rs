@@ -1,0 +1,238 @@
+//! Masks lifted to 3-D and measured: for each defect instance its centre-line
+//! length, widths, area, depth below the reference surface (equation 19),
+//! convex-hull volume, world centroid and the component it lies on. Inputs are
+//! a mask or an instance map, the per-pixel world coordinates and the camera.
+
+pub mod camera;
+mod crack;
+pub mod geom3;
+pub mod photometric;
+pub mod skeleton;
+mod spall;
+
+use serde::Serialize;
+
+pub use camera::{PinholeCamera, V3, WorldMap};
+pub use crack::{LineGeometry, measure_line};
+pub use photometric::{GAP_REFLECTANCE, PhotometricWidth, photometric_width};
+pub use spall::{RING_INNER, RING_OUTER, SpallGeometry, measure_spall};
+
+use crate::DefectClass;
+use crate::raster::{Mask, components, to_bool};
+
+/// A named axis-aligned box: a component's extent in world coordinates.
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
+pub struct NamedBox {
+    pub name: String,
+    pub min: V3,
+    pub max: V3,
+}
+
+impl NamedBox {
+    /// Distance from `p` to the box (0 inside).
+    pub fn distance(&self, p: V3) -> f64 {
+        (0..3)
+            .map(|k| {
+                (self.min[k] - p[k])
+                    .max(p[k] - self.max[k])
+                    .max(0.0)
+                    .powi(2)
+            })
+            .sum::<f64>()
+            .sqrt()
+    }
+}
+
+/// Which component a world point lies on.
+pub trait ComponentLookup {
+    fn component_at(&self, p: V3) -> Option<String>;
+}
+
+/// Boxes farther than this from a point do not claim it (metres).
+pub const COMPONENT_TOLERANCE: f64 = 0.05;
+
+impl ComponentLookup for [NamedBox] {
+    /// The nearest box within [`COMPONENT_TOLERANCE`]; a point inside two boxes
+    /// goes to the smaller (the girder, not the deck it meets).
+    fn component_at(&self, p: V3) -> Option<String> {
+        let vol = |b: &NamedBox| (0..3).map(|k| b.max[k] - b.min[k]).product::<f64>();
+        self.iter()
+            .filter(|b| b.distance(p) <= COMPONENT_TOLERANCE)
+            .min_by(|a, b| {
+                (a.distance(p), vol(a))
+                    .partial_cmp(&(b.distance(p), vol(b)))
+                    .unwrap_or(std::cmp::Ordering::Equal)
+            })
+            .map(|b| b.name.clone())
+    }
+}
+
+impl<F: Fn(V3) -> Option<String>> ComponentLookup for F {
+    fn component_at(&self, p: V3) -> Option<String> {
+        self(p)
+    }
+}
+
+/// One defect instance measured in one frame. Lengths in mm, areas in m².
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct DefectMeasurement {
+    /// The instance's id in the instance map (or its component number in a mask).
+    pub instance: u32,
+    pub class: DefectClass,
+    pub pixels: usize,
+    pub component: Option<String>,
+    /// Mean of the instance's world points.
+    pub centroid: V3,
+    /// World bounding box of the instance's points.
+    pub bbox_min: V3,
+    pub bbox_max: V3,
+    /// Cracks and bars: centre-line length; spalls: largest extent across.
+    pub length_mm: f64,
+    pub max_width_mm: f64,
+    pub mean_width_mm: f64,
+    pub area_m2: f64,
+    pub depth_mm: f64,
+    pub volume_m3: f64,
+    /// The instance reaches the image edge, so it may be cut off.
+    pub touches_border: bool,
+    /// How the widths were found: `photometric` (cracks, with the frame's image)
+    /// or `mask` (distance transform × footprint: whole pixels).
+    pub width_method: &'static str,
+    /// The mask's widths even when photometry gave the reported ones.
+    pub mask_max_width_mm: f64,
+    pub mask_mean_width_mm: f64,
+}
+
+/// A frame to measure in: its camera, per-pixel world coordinates and, when
+/// given, its image (for sub-pixel crack widths).
+#[derive(Clone, Copy, Debug)]
+pub struct Frame<'a> {
+    pub camera: &'a PinholeCamera,
+    pub map: &'a WorldMap,
+    pub image: Option<&'a image::RgbImage>,
+}
+
+/// Measures every instance of `instances` (one id per pixel, 0 = none, rows
+/// first) whose class `class_of` knows. A spall's region includes the pixels of
+/// instances `part_of` assigns to it (its exposed bars), for area and extent.
+pub fn quantify_instances<C: ComponentLookup + ?Sized>(
+    instances: &[u32],
+    class_of: &dyn Fn(u32) -> Option<DefectClass>,
+    part_of: &dyn Fn(u32) -> Option<u32>,
+    frame: Frame<'_>,
+    components: &C,
+) -> Vec<DefectMeasurement> {
+    let mut ids: Vec<u32> = instances.iter().copied().filter(|&i| i != 0).collect();
+    ids.sort_unstable();
+    ids.dedup();
+    let defects: Vec<bool> = instances.iter().map(|&i| i != 0).collect();
+    ids.iter()
+        .filter_map(|&id| {
+            let class = class_of(id)?;
+            let region: Vec<bool> = instances
+                .iter()
+                .map(|&i| i == id || (class == DefectClass::Spalling && part_of(i) == Some(id)))
+                .collect();
+            measure_region(id, class, &region, &defects, frame, components)
+        })
+        .collect()
+}
+
+/// Measures each 8-connected component of `mask` as one instance of `class`.
+pub fn quantify_mask<C: ComponentLookup + ?Sized>(
+    mask: &Mask,
+    class: DefectClass,
+    frame: Frame<'_>,
+    components_of: &C,
+) -> Vec<DefectMeasurement> {
+    let on = to_bool(mask);
+    let (label, _) = components(&on, frame.map.width, frame.map.height);
+    quantify_instances(&label, &|_| Some(class), &|_| None, frame, components_of)
+}
+
+/// Measures one region; `None` when it has no valid world point.
+pub fn measure_region<C: ComponentLookup + ?Sized>(
+    instance: u32,
+    class: DefectClass,
+    region: &[bool],
+    defects: &[bool],
+    frame: Frame<'_>,
+    components: &C,
+) -> Option<DefectMeasurement> {
+    let map = frame.map;
+    let (w, h) = (map.width, map.height);
+    let pts: Vec<V3> = (0..w * h)
+        .filter(|&p| region[p] && map.valid[p])
+        .map(|p| map.points[p])
+        .collect();
+    if pts.is_empty() {
+        return None;
+    }
+    let n = pts.len() as f64;
+    let sum = pts.iter().fold([0.0; 3], |a, p| camera::add(a, *p));
+    let centroid = camera::scale(sum, 1.0 / n);
+    let mut bbox_min = [f64::INFINITY; 3];
+    let mut bbox_max = [f64::NEG_INFINITY; 3];
+    for p in &pts {
+        for k in 0..3 {
+            bbox_min[k] = bbox_min[k].min(p[k]);
+            bbox_max[k] = bbox_max[k].max(p[k]);
+        }
+    }
+    let touches_border = (0..w * h)
+        .any(|p| region[p] && (p % w == 0 || p % w == w - 1 || p / w == 0 || p / w == h - 1));
+    let mut m = DefectMeasurement {
+        instance,
+        class,
+        pixels: pts.len(),
+        component: components.component_at(centroid),
+        centroid,
+        bbox_min,
+        bbox_max,
+        length_mm: 0.0,
+        max_width_mm: 0.0,
+        mean_width_mm: 0.0,
+        area_m2: 0.0,
+        depth_mm: 0.0,
+        volume_m3: 0.0,
+        touches_border,
+        width_method: "mask",
+        mask_max_width_mm: 0.0,
+        mask_mean_width_mm: 0.0,
+    };
+    match class {
+        DefectClass::Spalling => {
+            let g = measure_spall(region, defects, map, frame.camera)?;
+            m.length_mm = g.extent_m * 1e3;
+            m.max_width_mm = g.extent_m * 1e3;
+            m.mean_width_mm = if g.extent_m > 0.0 {
+                g.area_m2 / g.extent_m * 1e3
+            } else {
+                0.0
+            };
+            m.area_m2 = g.area_m2;
+            (m.mask_max_width_mm, m.mask_mean_width_mm) = (m.max_width_mm, m.mean_width_mm);
+            m.depth_mm = g.depth_m * 1e3;
+            m.volume_m3 = g.volume_m3;
+        }
+        _ => {
+            let g = measure_line(region, map);
+            m.length_mm = g.length_m * 1e3;
+            m.max_width_mm = g.max_width_m * 1e3;
+            m.mean_width_mm = g.mean_width_m * 1e3;
+            m.area_m2 = g.area_m2;
+            (m.mask_max_width_mm, m.mask_mean_width_mm) = (m.max_width_mm, m.mean_width_mm);
+            let photo = frame
+                .image
+                .filter(|_| class == DefectClass::Crack)
+                .and_then(|img| photometric_width(img, region, map, g.length_m));
+            if let Some(p) = photo {
+                m.max_width_mm = p.max_width_m * 1e3;
+                m.mean_width_mm = p.mean_width_m * 1e3;
+                m.area_m2 = p.area_m2;
+                m.width_method = "photometric";
+            }
+        }
+    }
+    Some(m)
+}

@@ -1,0 +1,177 @@
+//! The dependency-free backend. Cracks: a multi-scale ridge filter on the
+//! luminance divided by its local mean, hysteresis thresholding and removal of
+//! small components. Spalls: texture and colour cues (see [`super::spall`]).
+
+use image::RgbImage;
+
+use super::{ClassMasks, Segmenter, ridge, spall};
+use crate::Result;
+use crate::raster::{components, from_bool, remove_small};
+
+/// Tuning of the crack filter; the defaults were chosen by a small grid search
+/// on the 70 CrackForest training images (pooled F1 0.76 at 2 px tolerance).
+#[derive(Clone, Debug, PartialEq)]
+pub struct CrackParams {
+    /// Gaussian scales (pixels) of the ridge filter: a crack 2σ wide peaks at σ.
+    pub sigmas: Vec<f32>,
+    /// Frangi's β: how strongly blob-like (isotropic) curvature is suppressed.
+    pub beta: f32,
+    /// Scale (pixels) of the local mean that the luminance is divided by.
+    pub background_sigma: f32,
+    /// Hysteresis: seeds above `high`, grown through pixels above `low`
+    /// (relative-contrast units: 0.1 ≈ a line 10 % darker than its surround).
+    pub high: f32,
+    pub low: f32,
+    /// The thresholds rise with the image's own texture: each is at least its
+    /// factor times the response's `noise_quantile` (textured asphalt needs
+    /// more than smooth concrete, whose hairline cracks are faint).
+    pub noise_quantile: f32,
+    pub high_over_noise: f32,
+    pub low_over_noise: f32,
+    /// Components smaller than this (pixels) are noise.
+    pub min_pixels: usize,
+    /// Components whose longest bounding-box side is shorter than this are not lines.
+    pub min_extent: usize,
+}
+
+impl Default for CrackParams {
+    fn default() -> Self {
+        Self {
+            sigmas: vec![1.0, 1.5, 2.25],
+            beta: 0.5,
+            background_sigma: 12.0,
+            high: 0.02,
+            low: 0.01,
+            noise_quantile: 0.9,
+            high_over_noise: 2.0,
+            low_over_noise: 1.0,
+            min_pixels: 40,
+            min_extent: 20,
+        }
+    }
+}
+
+/// Classical segmentation of cracks and spalls.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ClassicalSegmenter {
+    pub crack: CrackParams,
+    pub spall: spall::SpallParams,
+    /// Skip the spall cues (for crack-only data such as CrackForest).
+    pub cracks_only: bool,
+}
+
+impl ClassicalSegmenter {
+    /// The crack mask alone, as booleans rows first.
+    pub fn cracks(&self, image: &RgbImage) -> Vec<bool> {
+        let p = &self.crack;
+        let (w, h) = (image.width() as usize, image.height() as usize);
+        let lum = ridge::normalised_luminance(image, p.background_sigma);
+        let resp = ridge::ridge(&lum, w, h, &p.sigmas, p.beta);
+        let noise = quantile(&resp, p.noise_quantile);
+        let (high, low) = (
+            p.high.max(p.high_over_noise * noise),
+            p.low.max(p.low_over_noise * noise),
+        );
+        let on = hysteresis(&resp, w, h, high, low);
+        let on = remove_small(&on, w, h, p.min_pixels);
+        keep_extended(&on, w, h, p.min_extent)
+    }
+}
+
+impl Segmenter for ClassicalSegmenter {
+    fn name(&self) -> &'static str {
+        "classical"
+    }
+
+    fn segment_classes(&self, image: &RgbImage) -> Result<ClassMasks> {
+        let (w, h) = image.dimensions();
+        let spalling = if self.cracks_only {
+            vec![false; (w * h) as usize]
+        } else {
+            spall::spalls(image, &self.spall)
+        };
+        // A spall's rim is itself a dark edge: keep it in the spall class only.
+        let crack: Vec<bool> = self
+            .cracks(image)
+            .iter()
+            .zip(&spalling)
+            .map(|(&c, &s)| c && !s)
+            .collect();
+        Ok(ClassMasks {
+            crack: from_bool(&crack, w, h),
+            spalling: from_bool(&spalling, w, h),
+        })
+    }
+}
+
+/// The `q`-quantile of `v` (0 for an empty slice).
+fn quantile(v: &[f32], q: f32) -> f32 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    let mut s = v.to_vec();
+    let k = ((s.len() - 1) as f32 * q.clamp(0.0, 1.0)) as usize;
+    *s.select_nth_unstable_by(k, f32::total_cmp).1
+}
+
+/// Pixels above `low` that are 8-connected to a pixel above `high`.
+pub fn hysteresis(resp: &[f32], w: usize, h: usize, high: f32, low: f32) -> Vec<bool> {
+    let weak: Vec<bool> = resp.iter().map(|&r| r > low).collect();
+    let (label, n) = components(&weak, w, h);
+    let mut strong = vec![false; n as usize + 1];
+    for (l, &r) in label.iter().zip(resp) {
+        if r > high {
+            strong[*l as usize] = true;
+        }
+    }
+    label
+        .iter()
+        .map(|&l| l != 0 && strong[l as usize])
+        .collect()
+}
+
+/// `on` without the components whose bounding box is under `min_extent` on both sides.
+fn keep_extended(on: &[bool], w: usize, h: usize, min_extent: usize) -> Vec<bool> {
+    let (label, n) = components(on, w, h);
+    let mut bbox = vec![[usize::MAX, usize::MAX, 0, 0]; n as usize + 1];
+    for (p, &l) in label.iter().enumerate() {
+        let b = &mut bbox[l as usize];
+        let (x, y) = (p % w, p / w);
+        *b = [b[0].min(x), b[1].min(y), b[2].max(x), b[3].max(y)];
+    }
+    let long: Vec<bool> = bbox
+        .iter()
+        .map(|b| b[2].saturating_sub(b[0]).max(b[3].saturating_sub(b[1])) + 1 >= min_extent)
+        .collect();
+    label.iter().map(|&l| l != 0 && long[l as usize]).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hysteresis_keeps_weak_pixels_only_when_joined_to_a_strong_one() {
+        let resp = [0.0, 0.5, 0.2, 0.0, 0.2, 0.2];
+        let on = hysteresis(&resp, 6, 1, 0.4, 0.1);
+        assert_eq!(on, [false, true, true, false, false, false]);
+    }
+
+    #[test]
+    fn a_drawn_crack_is_found_and_flat_concrete_is_not() {
+        let (w, h) = (96u32, 64u32);
+        let mut img = RgbImage::from_pixel(w, h, image::Rgb([150, 148, 140]));
+        for x in 10..86 {
+            let y = 20 + x / 4;
+            img.put_pixel(x, y, image::Rgb([60, 60, 58]));
+        }
+        let seg = ClassicalSegmenter {
+            cracks_only: true,
+            ..Default::default()
+        };
+        let m = seg.segment(&img).unwrap();
+        assert!(m.get_pixel(48, 32)[0] == 255, "crack pixel missed");
+        let flat = RgbImage::from_pixel(w, h, image::Rgb([150, 148, 140]));
+        assert!(seg.segment(&flat).unwrap().pixels().all(|p| p[0] == 0));
+    }
+}

@@ -1,0 +1,89 @@
+//! The "dark thin line" filter: Hessian eigenvalues of the smoothed luminance at
+//! a few scales, combined Frangi-style into one scale-normalised ridge response.
+
+use crate::raster::gaussian;
+
+/// Luminance (Rec. 601 weights) of an RGB image in `[0, 1]`, divided by its
+/// local mean so that the response measures relative contrast, not exposure.
+pub fn normalised_luminance(rgb: &image::RgbImage, background_sigma: f32) -> Vec<f32> {
+    let (w, h) = (rgb.width() as usize, rgb.height() as usize);
+    let lum: Vec<f32> = rgb
+        .pixels()
+        .map(|p| (0.299 * p[0] as f32 + 0.587 * p[1] as f32 + 0.114 * p[2] as f32) / 255.0)
+        .collect();
+    let mean = gaussian(&lum, w, h, background_sigma);
+    lum.iter()
+        .zip(&mean)
+        .map(|(l, m)| l / m.max(0.02))
+        .collect()
+}
+
+/// The two eigenvalues of the symmetric 2×2 matrix `[[a, b], [b, c]]`, the one
+/// of smaller magnitude first.
+fn eigen2(a: f32, b: f32, c: f32) -> (f32, f32) {
+    let m = 0.5 * (a + c);
+    let d = (0.25 * (a - c) * (a - c) + b * b).sqrt();
+    let (l1, l2) = (m - d, m + d);
+    if l1.abs() <= l2.abs() {
+        (l1, l2)
+    } else {
+        (l2, l1)
+    }
+}
+
+/// Ridge response at one scale: positive where the image has a dark line about
+/// `2σ` wide (the across-line curvature λ₂ is large and positive, the along-line
+/// λ₁ small), scaled by σ² so that scales compare.
+pub fn ridge_at_scale(lum: &[f32], w: usize, h: usize, sigma: f32, beta: f32) -> Vec<f32> {
+    let s = gaussian(lum, w, h, sigma);
+    let at = |x: usize, y: usize| s[y * w + x];
+    let mut out = vec![0.0; w * h];
+    for y in 1..h.saturating_sub(1) {
+        for x in 1..w.saturating_sub(1) {
+            let c = at(x, y);
+            let hxx = at(x + 1, y) - 2.0 * c + at(x - 1, y);
+            let hyy = at(x, y + 1) - 2.0 * c + at(x, y - 1);
+            let hxy =
+                0.25 * (at(x + 1, y + 1) - at(x + 1, y - 1) - at(x - 1, y + 1) + at(x - 1, y - 1));
+            let (l1, l2) = eigen2(hxx, hxy, hyy);
+            if l2 <= 0.0 {
+                continue;
+            }
+            let rb = l1 / l2;
+            out[y * w + x] = sigma * sigma * l2 * (-(rb * rb) / (2.0 * beta * beta)).exp();
+        }
+    }
+    out
+}
+
+/// The largest response over `sigmas`.
+pub fn ridge(lum: &[f32], w: usize, h: usize, sigmas: &[f32], beta: f32) -> Vec<f32> {
+    let mut best = vec![0.0f32; w * h];
+    for &sigma in sigmas {
+        for (b, r) in best.iter_mut().zip(ridge_at_scale(lum, w, h, sigma, beta)) {
+            *b = b.max(r);
+        }
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_dark_line_responds_and_a_bright_one_does_not() {
+        let (w, h) = (40, 30);
+        let mut dark = vec![1.0f32; w * h];
+        let mut bright = vec![1.0f32; w * h];
+        for y in 0..h {
+            dark[y * w + 20] = 0.5;
+            bright[y * w + 20] = 1.5;
+        }
+        let rd = ridge(&dark, w, h, &[1.0, 2.0], 0.5);
+        let rb = ridge(&bright, w, h, &[1.0, 2.0], 0.5);
+        let (on, off) = (rd[15 * w + 20], rd[15 * w + 5]);
+        assert!(on > 0.05 && off < 1e-4, "on {on}, off {off}");
+        assert!(rb[15 * w + 20] < 1e-4);
+    }
+}

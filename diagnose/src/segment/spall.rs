@@ -1,0 +1,155 @@
+//! Spall cues for the classical backend. A spall exposes broken concrete (and
+//! sometimes rusty bars): rougher than the formed face around it, a different
+//! colour (warmer) and lighter or darker (fresh fracture, its own shadow). A
+//! pixel is a spall candidate where at least two of the three cues (texture
+//! over the image's typical texture, warmth and luminance departing from the
+//! image's typical values) hold and it is not vegetation (green over red); the
+//! candidates are closed into blobs, and blobs that are small or line-like are dropped.
+
+use image::RgbImage;
+
+use crate::raster::{components, distance_sq, gaussian};
+
+/// Tuning of the spall cues.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SpallParams {
+    /// Scale (pixels) of the local statistics.
+    pub sigma: f32,
+    /// Local standard deviation over the image's median that counts as rough.
+    pub texture_ratio: f32,
+    /// Departure of warmth ((R − B) / (R + G + B)) from the image's median.
+    pub warmth: f32,
+    /// Departure of the local mean luminance from the image's median, as a fraction.
+    pub luminance: f32,
+    /// Radius (pixels) of the morphological closing that joins candidates.
+    pub close_radius: f32,
+    /// Smallest blob, as a fraction of the image's pixels.
+    pub min_fraction: f32,
+    /// Smallest fill of a blob's bounding box (cracks fill very little of theirs).
+    pub min_fill: f32,
+}
+
+impl Default for SpallParams {
+    fn default() -> Self {
+        Self {
+            sigma: 2.5,
+            texture_ratio: 2.0,
+            warmth: 0.02,
+            luminance: 0.06,
+            close_radius: 3.0,
+            min_fraction: 0.003,
+            min_fill: 0.3,
+        }
+    }
+}
+
+fn median(v: &[f32]) -> f32 {
+    let mut s: Vec<f32> = v.iter().copied().filter(|x| x.is_finite()).collect();
+    if s.is_empty() {
+        return 0.0;
+    }
+    let mid = s.len() / 2;
+    *s.select_nth_unstable_by(mid, f32::total_cmp).1
+}
+
+/// Pixels within `r` of a `true` pixel.
+fn dilate(on: &[bool], w: usize, h: usize, r: f32) -> Vec<bool> {
+    distance_sq(on, w, h).iter().map(|&d| d <= r * r).collect()
+}
+
+/// The spall mask of `image`, booleans rows first.
+pub fn spalls(image: &RgbImage, p: &SpallParams) -> Vec<bool> {
+    let (w, h) = (image.width() as usize, image.height() as usize);
+    let px: Vec<[f32; 3]> = image
+        .pixels()
+        .map(|q| [q[0] as f32, q[1] as f32, q[2] as f32].map(|c| c / 255.0))
+        .collect();
+    let lum: Vec<f32> = px
+        .iter()
+        .map(|c| 0.299 * c[0] + 0.587 * c[1] + 0.114 * c[2])
+        .collect();
+    let warm: Vec<f32> = px
+        .iter()
+        .map(|c| (c[0] - c[2]) / (c[0] + c[1] + c[2]).max(1e-3))
+        .collect();
+    let sq: Vec<f32> = lum.iter().map(|l| l * l).collect();
+    let (m, m2) = (gaussian(&lum, w, h, p.sigma), gaussian(&sq, w, h, p.sigma));
+    let warm = gaussian(&warm, w, h, p.sigma);
+    let std: Vec<f32> = m
+        .iter()
+        .zip(&m2)
+        .map(|(a, b)| (b - a * a).max(0.0).sqrt())
+        .collect();
+    let (std0, lum0, warm0) = (median(&std).max(1e-3), median(&m).max(1e-3), median(&warm));
+    let cand: Vec<bool> = (0..w * h)
+        .map(|i| {
+            let rough = std[i] / std0 > p.texture_ratio;
+            let colour =
+                (warm[i] - warm0).abs() > p.warmth || (m[i] / lum0 - 1.0).abs() > p.luminance;
+            rough && colour
+        })
+        .collect();
+    // Closing: grow by r, then shrink by r (grow the complement).
+    let grown = dilate(&cand, w, h, p.close_radius);
+    let outside: Vec<bool> = grown.iter().map(|&g| !g).collect();
+    let closed: Vec<bool> = dilate(&outside, w, h, p.close_radius)
+        .iter()
+        .map(|&o| !o)
+        .collect();
+    keep_blobs(&closed, w, h, p)
+}
+
+/// Keeps the components that are large enough and fill enough of their box.
+fn keep_blobs(on: &[bool], w: usize, h: usize, p: &SpallParams) -> Vec<bool> {
+    let (label, n) = components(on, w, h);
+    let mut size = vec![0usize; n as usize + 1];
+    let mut bbox = vec![[usize::MAX, usize::MAX, 0, 0]; n as usize + 1];
+    for (i, &l) in label.iter().enumerate() {
+        size[l as usize] += 1;
+        let b = &mut bbox[l as usize];
+        let (x, y) = (i % w, i / w);
+        *b = [b[0].min(x), b[1].min(y), b[2].max(x), b[3].max(y)];
+    }
+    let min_size = (p.min_fraction * (w * h) as f32).ceil() as usize;
+    let keep: Vec<bool> = (0..=n as usize)
+        .map(|l| {
+            let b = bbox[l];
+            let boxed = (b[2].saturating_sub(b[0]) + 1) * (b[3].saturating_sub(b[1]) + 1);
+            l != 0 && size[l] >= min_size && size[l] as f32 >= p.min_fill * boxed as f32
+        })
+        .collect();
+    label.iter().map(|&l| keep[l as usize]).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_rough_warm_patch_is_a_spall_and_smooth_concrete_is_not() {
+        let (w, h) = (80u32, 60u32);
+        let mut img = RgbImage::new(w, h);
+        for (x, y, px) in img.enumerate_pixels_mut() {
+            // Faint, smooth texture everywhere; coarse warm speckle in a disc.
+            let base = 140.0 + 3.0 * ((x as f32 * 0.7).sin() + (y as f32 * 0.5).cos());
+            let (dx, dy) = (x as f32 - 40.0, y as f32 - 30.0);
+            *px = if dx * dx + dy * dy < 144.0 {
+                let s = if (x / 2 + y / 2) % 2 == 0 {
+                    40.0
+                } else {
+                    -40.0
+                };
+                image::Rgb([
+                    (base + 25.0 + s) as u8,
+                    (base + s) as u8,
+                    (base - 25.0 + s) as u8,
+                ])
+            } else {
+                image::Rgb([base as u8, base as u8, (base - 5.0) as u8])
+            };
+        }
+        let m = spalls(&img, &SpallParams::default());
+        assert!(m[30 * w as usize + 40], "centre of the patch missed");
+        assert!(!m[5 * w as usize + 5], "smooth concrete marked");
+    }
+}

@@ -1,0 +1,131 @@
+//! Shared by the synthetic-scene tests: a 4-epoch bridge written once per test
+//! binary into a temporary folder, and readers of its per-frame ground truth.
+
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use twinvault_diagnose::DefectClass;
+use twinvault_diagnose::quantify::{NamedBox, PinholeCamera, WorldMap};
+use twinvault_ingest::synth::{DefectsFile, Scene, SynthConfig, write_scene};
+
+pub const MONTHS: [u32; 4] = [0, 3, 6, 12];
+
+/// The scene folder (kept for the test binary's life).
+pub fn scene() -> &'static Path {
+    static DIR: OnceLock<tempfile::TempDir> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let config = SynthConfig {
+            scene: Scene::Bridge,
+            seed: 3,
+            views: 5,
+            // One close-up per defect site: the spall, then cracks 1, 2, 3.
+            closeups: 4,
+            epochs: MONTHS.to_vec(),
+            width: 320,
+            height: 240,
+            ..SynthConfig::default()
+        };
+        write_scene(&config, dir.path(), &mut |_| {}).unwrap();
+        dir
+    })
+    .path()
+}
+
+pub fn epoch_dir(month: u32) -> PathBuf {
+    scene().join(twinvault_ingest::synth::epoch_dir_name(month))
+}
+
+/// A float32 C-order `.npy` (the synth's depth files).
+pub fn read_npy_f32(path: &Path) -> Vec<f32> {
+    let bytes = std::fs::read(path).unwrap();
+    assert_eq!(&bytes[..6], b"\x93NUMPY");
+    let hlen = u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
+    let header = std::str::from_utf8(&bytes[10..10 + hlen]).unwrap();
+    assert!(header.contains("'<f4'"), "{header}");
+    bytes[10 + hlen..]
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+        .collect()
+}
+
+/// One frame: camera (true pose), world map from GT depth, GT instances, image.
+pub struct GtFrame {
+    pub name: String,
+    pub camera: PinholeCamera,
+    pub map: WorldMap,
+    pub instances: Vec<u32>,
+    pub image: image::RgbImage,
+}
+
+pub fn frames(month: u32) -> Vec<GtFrame> {
+    let dir = epoch_dir(month);
+    let set = twinvault_ingest::cameras::transforms::read(&dir.join("transforms.json")).unwrap();
+    set.frames
+        .iter()
+        .map(|f| {
+            let k = &f.intrinsics;
+            let stem = f.file_name.trim_end_matches(".png").to_string();
+            let camera = PinholeCamera {
+                width: k.width,
+                height: k.height,
+                fx: k.fx,
+                fy: k.fy,
+                cx: k.cx,
+                cy: k.cy,
+                c2w: f.reference_pose.unwrap_or(f.pose),
+            };
+            let depth = read_npy_f32(&dir.join("gt/depth").join(format!("{stem}.npy")));
+            let map = WorldMap::from_depth(&depth, &camera).unwrap();
+            let inst = image::open(dir.join("gt/instances").join(format!("{stem}.png")))
+                .unwrap()
+                .into_luma16();
+            let image = image::open(&f.image_path).unwrap().to_rgb8();
+            GtFrame {
+                name: stem,
+                camera,
+                map,
+                instances: inst.as_raw().iter().map(|&v| u32::from(v)).collect(),
+                image,
+            }
+        })
+        .collect()
+}
+
+pub fn truth(month: u32) -> DefectsFile {
+    let text = std::fs::read_to_string(epoch_dir(month).join("gt/defects.json")).unwrap();
+    serde_json::from_str(&text).unwrap()
+}
+
+pub fn class_of(c: twinvault_ingest::synth::DefectClass) -> DefectClass {
+    match c {
+        twinvault_ingest::synth::DefectClass::Crack => DefectClass::Crack,
+        twinvault_ingest::synth::DefectClass::Spalling => DefectClass::Spalling,
+        twinvault_ingest::synth::DefectClass::ExposedRebar => DefectClass::ExposedRebar,
+    }
+}
+
+/// The bridge's components as boxes, from the scene definition (`ingest/src/synth/scenes.rs`).
+pub fn bridge_components() -> Vec<NamedBox> {
+    let b = |name: &str, min: [f64; 3], max: [f64; 3]| NamedBox {
+        name: name.into(),
+        min,
+        max,
+    };
+    let mut out = vec![
+        b("deck", [-10.0, -5.0, 6.0], [10.0, 5.0, 6.25]),
+        b("pier_cap", [-0.75, -4.4, 4.0], [0.75, 4.4, 5.0]),
+        b("abutment_west", [-10.6, -5.5, 0.0], [-10.0, 5.5, 6.0]),
+        b("abutment_east", [10.0, -5.5, 0.0], [10.6, 5.5, 6.0]),
+    ];
+    for (i, y) in [-3.6, -1.2, 1.2, 3.6].into_iter().enumerate() {
+        out.push(b(
+            &format!("girder_{}", i + 1),
+            [-10.0, y - 0.2, 5.0],
+            [10.0, y + 0.2, 6.0],
+        ));
+    }
+    out
+}
