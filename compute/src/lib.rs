@@ -9,12 +9,16 @@
 //! assert_eq!(twinvault_compute::CODE_VERSION, env!("CARGO_PKG_VERSION"));
 //! ```
 
+mod error;
 pub mod field;
 pub mod freq;
 pub mod inputs;
+pub mod jobs;
 pub mod mesh;
 pub mod metrics;
 pub mod reconstruct;
 
 /// Recorded in every job's `code_version`, so a version says what produced it.
 pub const CODE_VERSION: &str = env!("CARGO_PKG_VERSION");
+
+pub use error::{ComputeError, Result};

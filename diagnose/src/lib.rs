@@ -10,6 +10,7 @@
 //! assert!(twinvault_diagnose::DEFECT_CLASSES.contains(&"crack"));
 //! ```
 
+pub mod analytics;
 mod error;
 pub mod quantify;
 pub mod raster;

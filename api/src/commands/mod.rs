@@ -6,6 +6,7 @@ mod diagnose;
 mod history;
 mod ingest;
 mod maintenance;
+mod reconstruct;
 mod serve;
 mod synth;
 
@@ -33,6 +34,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Asset(cmd) => assets::run(&open(&cli)?, cmd, &cli.actor, out),
         Command::Ingest(cmd) => ingest::run(&open(&cli)?, cmd, &cli.actor, out),
         Command::Synth(args) => synth::run(args, out),
+        Command::Reconstruct(args) => reconstruct::reconstruct(&open(&cli)?, args, &cli.actor, out),
+        Command::Render(args) => reconstruct::render(&open(&cli)?, args, out),
         Command::Log(args) => history::log(&open(&cli)?, args, out),
         Command::Show(args) => history::show(&open(&cli)?, args, out),
         Command::Diff(args) => history::diff(&open(&cli)?, args, out),

@@ -9,6 +9,7 @@ mod occupancy;
 mod priors;
 mod regularize;
 mod render;
+mod stage;
 mod train;
 
 pub use background::{BG_CHANNELS, Background};

@@ -59,6 +59,10 @@ pub struct RayGradient {
     pub depth: f32,
     /// ∂L/∂σ added at every sample: the ‖σ‖₁ term of equation 8.
     pub sparsity: f32,
+    /// ∂L/∂σ added at samples nearer the camera than `near_penalty_reach`:
+    /// FreeNeRF's occlusion regulariser against fog in front of the cameras.
+    pub near_penalty: f32,
+    pub near_penalty_reach: f32,
 }
 
 /// Per-thread storage reused between rays.
@@ -162,6 +166,9 @@ pub fn backward_ray(
         let values = [s.colour[0], s.colour[1], s.colour[2], s.colour[3], s.t];
         let keep = s.transmittance * (1.0 - s.alpha);
         let mut d_sigma = grad.sparsity;
+        if s.t < grad.near_penalty_reach {
+            d_sigma += grad.near_penalty;
+        }
         for c in 0..VALUES {
             d_sigma += delta * g[c] * (keep * values[c] - suffix[c]);
         }

@@ -41,7 +41,7 @@ fn analytic_gradients_match_finite_differences() {
         rgb: [0.7, -0.4, 0.2],
         aux: 0.5,
         depth: 0.3,
-        sparsity: 0.0,
+        ..RayGradient::default()
     };
     let mut scratch = RayScratch::default();
     let out = render_ray(&field, &bg, None, &ray, &s, 0.3, &mut scratch);

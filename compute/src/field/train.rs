@@ -2,18 +2,16 @@
 //! γ_plane·L_plane, γ_line·L_line and γ_sparse·‖σ‖₁, coarse to fine, rays drawn
 //! from the equation-4 distribution, both cores through rayon.
 
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use rayon::prelude::*;
 
 use super::background::Background;
 use super::camera::PinholeCamera;
-use super::grad::{GradBuf, SparseAdam};
 use super::grid::VoxelField;
 use super::occupancy::Occupancy;
-use super::priors::{GeometryPriors, add_line_loss, add_plane_loss};
-use super::regularize::add_total_variation;
-use super::render::{RayGradient, RayScratch, RenderSettings, backward_ray, render_ray};
+use super::priors::GeometryPriors;
+use super::render::RenderSettings;
+use super::stage::Stage;
 use crate::freq::RaySampler;
 
 /// One training image: its camera, its colours, the auxiliary luminance the
@@ -54,8 +52,12 @@ pub struct TrainConfig {
     pub gamma_line: f32,
     /// γ_sparse of equation 8: the ‖σ‖₁ weight per sample.
     pub gamma_sparse: f32,
-    /// Total-variation weight on the touched voxels' raw density.
+    /// Total-variation weight on the touched voxels' density (per metre).
     pub tv_density: f32,
+    /// Weight of the density penalty on samples within `near_penalty_reach`
+    /// metres of the camera (0 switches it off).
+    pub near_penalty: f32,
+    pub near_penalty_reach: f32,
     /// Opacity of one voxel of the initial field.
     pub alpha_init: f32,
     pub near: f32,
@@ -84,7 +86,9 @@ impl Default for TrainConfig {
             gamma_plane: 0.02,
             gamma_line: 0.02,
             gamma_sparse: 1e-4,
-            tv_density: 0.0,
+            tv_density: 1e-6,
+            near_penalty: 1e-2,
+            near_penalty_reach: 1.0,
             alpha_init: 1e-4,
             near: 0.2,
             seed: 0,
@@ -114,6 +118,8 @@ pub struct TrainedField {
     /// Plane and line prior points used by the fine stage.
     pub plane_points: usize,
     pub line_points: usize,
+    /// Share of the fine grid's blocks the coarse stage left for rays to sample.
+    pub occupied_fraction: f64,
 }
 
 /// Errors training can meet; the caller names the epoch.
@@ -186,7 +192,6 @@ pub fn train(
     let mut fine = field.resample(config.fine.voxel_size);
     let fine_settings = settings_for(&fine, config);
     let occupancy = Occupancy::from_field(&fine, 4, fine.voxel_size(), 1e-4);
-    eprintln!("occupancy {:.3}", occupancy.fraction());
     let mse_fine = stage.run(
         "fine",
         &config.fine,
@@ -216,6 +221,7 @@ pub fn train(
         },
         plane_points: priors.plane.len(),
         line_points: priors.line.len(),
+        occupied_fraction: occupancy.fraction(),
     })
 }
 
@@ -225,125 +231,6 @@ pub fn settings_for(field: &VoxelField, config: &TrainConfig) -> RenderSettings 
         step: 0.5 * field.voxel_size(),
         near: config.near,
         min_transmittance: 1e-3,
-    }
-}
-
-struct Stage<'a> {
-    views: &'a [TrainView],
-    sampler: &'a RaySampler,
-    offsets: &'a [usize],
-    config: &'a TrainConfig,
-}
-
-impl Stage<'_> {
-    #[allow(clippy::too_many_arguments)]
-    fn run(
-        &mut self,
-        name: &'static str,
-        stage: &StageConfig,
-        field: &mut VoxelField,
-        background: &mut Background,
-        fine: Option<(&Occupancy, &GeometryPriors)>,
-        rng: &mut ChaCha8Rng,
-        progress: &mut dyn FnMut(TrainProgress),
-    ) -> f32 {
-        let settings = settings_for(field, self.config);
-        let threads = rayon::current_num_threads().max(1);
-        let cells = background.width * background.height;
-        let mut bufs: Vec<GradBuf> = (0..threads)
-            .map(|_| GradBuf::new(field.grid.voxel_count(), cells))
-            .collect();
-        let mut adam = SparseAdam::new(
-            field.grid.data.len(),
-            background.data.len(),
-            stage.lr_density,
-            stage.lr_colour,
-        );
-        let mut mse = 0.0;
-        let sparsity = self.config.gamma_sparse;
-        for it in 0..stage.iterations {
-            // Draws happen on one thread so the batch is the same for any thread count.
-            let batch: Vec<(usize, f32)> = (0..stage.rays_per_batch)
-                .map(|_| (self.sampler.sample(rng), rng.gen_range(0.0..1.0)))
-                .collect();
-            let chunk = batch.len().div_ceil(threads);
-            let occupancy = fine.map(|f| f.0);
-            let scale = 1.0 / batch.len() as f32;
-            let (field_ref, bg_ref) = (&*field, &*background);
-            let errors: Vec<f32> = bufs
-                .par_iter_mut()
-                .zip(batch.par_chunks(chunk))
-                .map(|(buf, rays)| {
-                    let mut scratch = RayScratch::default();
-                    let mut err = 0.0;
-                    for &(pixel, offset) in rays {
-                        let (v, p) = self.locate(pixel);
-                        let view = &self.views[v];
-                        let ray = view
-                            .camera
-                            .ray(p % view.camera.width, p / view.camera.width);
-                        let out = render_ray(
-                            field_ref,
-                            bg_ref,
-                            occupancy,
-                            &ray,
-                            &settings,
-                            offset,
-                            &mut scratch,
-                        );
-                        let target = view.rgb[p];
-                        let mut g = RayGradient {
-                            sparsity: sparsity * scale,
-                            ..RayGradient::default()
-                        };
-                        for ((gc, o), t) in g.rgb.iter_mut().zip(out.rgb).zip(target) {
-                            let d = o - t;
-                            err += d * d;
-                            *gc = 2.0 * d * scale;
-                        }
-                        let da = out.aux - view.aux[p];
-                        g.aux = 2.0 * self.config.aux_weight * da * scale;
-                        backward_ray(field_ref, &settings, &scratch, &g, buf);
-                    }
-                    err
-                })
-                .collect();
-            // Deterministic merge order: buffer 0 absorbs the others in turn.
-            let (first, rest) = bufs.split_first_mut().expect("at least one buffer");
-            for b in rest {
-                first.absorb(b);
-            }
-            add_total_variation(field, first, self.config.tv_density);
-            if let Some((_, priors)) = fine {
-                add_plane_loss(field, &priors.plane, self.config.gamma_plane, first);
-                add_line_loss(
-                    field,
-                    background,
-                    &priors.line,
-                    &settings,
-                    self.config.gamma_line,
-                    first,
-                );
-            }
-            adam.step(field, &mut background.data, first);
-            first.clear();
-            mse = errors.iter().sum::<f32>() / (3 * batch.len()) as f32;
-            if it % 25 == 0 || it + 1 == stage.iterations {
-                progress(TrainProgress {
-                    stage: name,
-                    iteration: it + 1,
-                    iterations: stage.iterations,
-                    mse,
-                });
-            }
-        }
-        mse
-    }
-
-    /// (view, pixel within the view) of a global pixel index.
-    fn locate(&self, pixel: usize) -> (usize, usize) {
-        let v = self.offsets.partition_point(|&o| o <= pixel) - 1;
-        (v, pixel - self.offsets[v])
     }
 }
 

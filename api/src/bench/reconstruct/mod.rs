@@ -9,6 +9,8 @@ use std::time::Instant;
 
 use serde::Serialize;
 use twinvault_compute::field::PinholeCamera;
+use twinvault_compute::freq::ImageF32;
+use twinvault_compute::inputs::encode_png;
 use twinvault_compute::metrics::{
     KdTree, chamfer_from_distances, f1_from_distances, psnr, sample_mesh_surface,
 };
@@ -111,7 +113,8 @@ pub fn run(
         let data = synthesise(scene, &root.join(scene.name()), w, h)?;
         for &n in view_counts {
             for &m in methods {
-                let row = measure(&data, n, m, quick)?;
+                let artefacts = root.join(format!("{}-{}-{n}views", scene.name(), m.name()));
+                let row = measure(&data, n, m, quick, &artefacts)?;
                 if !out.json {
                     println!(
                         "{:<7} {:<30} {} views  chamfer {:.3} m  F1@10cm {:.3}  F1@5cm {:.3}  PSNR {:.2} dB  ({:.0} s)",
@@ -138,7 +141,15 @@ pub fn run(
     Ok(())
 }
 
-fn measure(data: &BenchScene, n: usize, method: Method, quick: bool) -> anyhow::Result<Row> {
+/// Trains one cell and scores it; the mesh (GLB) and the first held-out view
+/// (rendered beside the real one, PNG) are written under `artefacts`.
+fn measure(
+    data: &BenchScene,
+    n: usize,
+    method: Method,
+    quick: bool,
+    artefacts: &Path,
+) -> anyhow::Result<Row> {
     let train_idx = training_subset(data.views.len(), n);
     let train: Vec<InputView> = train_idx.iter().map(|&i| data.views[i].clone()).collect();
     let mut options = method.options();
@@ -161,10 +172,26 @@ fn measure(data: &BenchScene, n: usize, method: Method, quick: bool) -> anyhow::
         .filter(|i| !train_idx.contains(i))
         .map(|i| &data.views[i])
         .collect();
-    let psnrs: Vec<f64> = held_out
+    let renders: Vec<ImageF32> = held_out
         .iter()
-        .map(|v| psnr(&render_view(&recon.trained, &v.camera).image, &v.image))
+        .map(|v| render_view(&recon.trained, &v.camera).image)
         .collect();
+    let psnrs: Vec<f64> = renders
+        .iter()
+        .zip(&held_out)
+        .map(|(r, v)| psnr(r, &v.image))
+        .collect();
+    std::fs::create_dir_all(artefacts)?;
+    if !recon.mesh.triangles.is_empty() {
+        twinvault_ingest::geometry::glb::write_glb(&recon.mesh, &artefacts.join("mesh.glb"))?;
+    }
+    if let (Some(r), Some(v)) = (renders.first(), held_out.first()) {
+        let side = side_by_side(r, &v.image);
+        std::fs::write(
+            artefacts.join("held_out.png"),
+            encode_png(&side).map_err(anyhow::Error::msg)?,
+        )?;
+    }
     let cameras: Vec<PinholeCamera> = data.views.iter().map(|v| v.camera).collect();
     let pred: Vec<[f64; 3]> = sample_mesh_surface(&recon.mesh, 0.025, 0)
         .into_iter()
@@ -193,6 +220,22 @@ fn measure(data: &BenchScene, n: usize, method: Method, quick: bool) -> anyhow::
         seconds,
         mesh_triangles: recon.mesh.triangles.len(),
     })
+}
+
+/// The rendered view left, the real one right.
+fn side_by_side(a: &ImageF32, b: &ImageF32) -> ImageF32 {
+    let mut out = ImageF32::filled(a.width + b.width, a.height.max(b.height), 3, 0.0);
+    for (img, x0) in [(a, 0), (b, a.width)] {
+        for y in 0..img.height {
+            for x in 0..img.width {
+                for c in 0..3 {
+                    let i = out.index(x0 + x, y, c);
+                    out.data[i] = img.data[img.index(x, y, c)];
+                }
+            }
+        }
+    }
+    out
 }
 
 fn inside(p: &[f64; 3], roi: &[[f64; 3]; 2]) -> bool {
