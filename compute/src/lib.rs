@@ -17,6 +17,7 @@ pub mod jobs;
 pub mod mesh;
 pub mod metrics;
 pub mod reconstruct;
+pub mod stereo;
 
 /// Recorded in every job's `code_version`, so a version says what produced it.
 pub const CODE_VERSION: &str = env!("CARGO_PKG_VERSION");

@@ -6,11 +6,12 @@
 use twinvault_schema::Mesh;
 
 use crate::field::{
-    DENSITY, PinholeCamera, RayScratch, TrainConfig, TrainError, TrainProgress, TrainView,
-    TrainedField, VoxelField, render_ray,
+    DENSITY, PinholeCamera, Ray, RayScratch, TrainConfig, TrainError, TrainProgress, TrainView,
+    TrainedField, VoxelField, ray_aabb, render_ray,
 };
 use crate::freq::{EnhanceConfig, ImageF32, SaliencyConfig, enhance, histogram_equalize, saliency};
 use crate::mesh::marching_cubes;
+use crate::stereo::{StereoConfig, StereoDepth, StereoView, cross_check, plane_sweep};
 
 /// Which of the seed's contributions run, and their parameters.
 #[derive(Clone, Debug, PartialEq)]
@@ -23,6 +24,9 @@ pub struct ReconstructOptions {
     pub geometric_priors: bool,
     pub enhance: EnhanceConfig,
     pub saliency: SaliencyConfig,
+    /// Plane-sweep stereo depths between the views anchor the geometry.
+    pub stereo_depth: bool,
+    pub stereo: StereoConfig,
     pub train: TrainConfig,
     /// Opacity over one voxel at which the surface is extracted.
     pub surface_alpha: f32,
@@ -36,6 +40,8 @@ impl Default for ReconstructOptions {
             geometric_priors: true,
             enhance: EnhanceConfig::default(),
             saliency: SaliencyConfig::default(),
+            stereo_depth: true,
+            stereo: StereoConfig::default(),
             train: TrainConfig::default(),
             surface_alpha: 0.5,
         }
@@ -59,7 +65,7 @@ pub struct Reconstruction {
 /// Turns input images into training views: the auxiliary luminance and the
 /// sampling weights follow the options.
 pub fn prepare_views(inputs: &[InputView], options: &ReconstructOptions) -> Vec<TrainView> {
-    inputs
+    let mut views: Vec<TrainView> = inputs
         .iter()
         .map(|v| {
             let rgb: Vec<[f32; 3]> = v
@@ -89,9 +95,46 @@ pub fn prepare_views(inputs: &[InputView], options: &ReconstructOptions) -> Vec<
                 rgb,
                 aux: processed.luminance(),
                 sampling,
+                depth_prior: Vec::new(),
             }
         })
-        .collect()
+        .collect();
+    if options.stereo_depth {
+        add_stereo_depths(&mut views, &options.stereo, &options.train.bounds);
+    }
+    views
+}
+
+/// Plane-sweeps every view against the others on the processed luminance
+/// (the enhanced image carries the weak texture the matcher needs).
+fn add_stereo_depths(views: &mut [TrainView], config: &StereoConfig, bounds: &[[f64; 3]; 2]) {
+    let range = |ray: &Ray| ray_box(bounds, ray);
+    let depths: Vec<Vec<StereoDepth>> = {
+        let stereo: Vec<StereoView<'_>> = views
+            .iter()
+            .map(|v| StereoView {
+                camera: &v.camera,
+                luma: &v.aux,
+            })
+            .collect();
+        let raw: Vec<_> = (0..views.len())
+            .map(|r| plane_sweep(&stereo, r, &range, config))
+            .collect();
+        let cameras: Vec<PinholeCamera> = views.iter().map(|v| v.camera).collect();
+        cross_check(&cameras, &raw, config.lattice, config.cross_check)
+    };
+    for (v, d) in views.iter_mut().zip(depths) {
+        v.depth_prior = d.into_iter().map(|m| (m.pixel, m.distance)).collect();
+    }
+}
+
+/// Where a ray enters and leaves the reconstruction bounds.
+fn ray_box(bounds: &[[f64; 3]; 2], ray: &Ray) -> Option<(f32, f32)> {
+    ray_aabb(
+        bounds[0].map(|v| v as f32),
+        bounds[1].map(|v| v as f32),
+        ray,
+    )
 }
 
 /// Trains the field and extracts its surface.

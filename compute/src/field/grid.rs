@@ -3,6 +3,8 @@
 
 use twinvault_schema::Grid;
 
+use super::camera::Ray;
+
 /// Channel 0 is raw density; 1–3 raw RGB; 4 raw auxiliary luminance (the
 /// enhanced or equalised image the geometry is also fitted to).
 pub const CHANNELS: usize = 5;
@@ -151,22 +153,10 @@ impl VoxelField {
     /// Where a ray enters and leaves the sampled box, if it meets it ahead.
     pub fn ray_box(&self, origin: [f32; 3], dir: [f32; 3]) -> Option<(f32, f32)> {
         let v = self.voxel_size();
-        let (mut t0, mut t1) = (0f32, f32::INFINITY);
-        for k in 0..3 {
-            // Samples live between the first and last voxel centres.
-            let lo = self.grid.origin[k] as f32 + 0.5 * v;
-            let hi = lo + (self.grid.dims[k] - 1) as f32 * v;
-            if dir[k].abs() < 1e-9 {
-                if origin[k] < lo || origin[k] > hi {
-                    return None;
-                }
-                continue;
-            }
-            let (a, b) = ((lo - origin[k]) / dir[k], (hi - origin[k]) / dir[k]);
-            t0 = t0.max(a.min(b));
-            t1 = t1.min(a.max(b));
-        }
-        (t1 > t0).then_some((t0, t1))
+        // Samples live between the first and last voxel centres.
+        let lo: [f32; 3] = [0, 1, 2].map(|k| self.grid.origin[k] as f32 + 0.5 * v);
+        let hi: [f32; 3] = [0, 1, 2].map(|k| lo[k] + (self.grid.dims[k] - 1) as f32 * v);
+        ray_aabb(lo, hi, &Ray { origin, dir })
     }
 
     /// Resamples to voxels of `voxel` metres over the same box by trilinear interpolation: the
@@ -216,4 +206,22 @@ impl VoxelField {
         }
         q
     }
+}
+
+/// Where a ray enters and leaves the box `[lo, hi]`, if it meets it ahead (slabs).
+pub fn ray_aabb(lo: [f32; 3], hi: [f32; 3], ray: &Ray) -> Option<(f32, f32)> {
+    let (mut t0, mut t1) = (0f32, f32::INFINITY);
+    for (k, (l, h)) in lo.iter().zip(&hi).enumerate() {
+        let (o, d) = (ray.origin[k], ray.dir[k]);
+        if d.abs() < 1e-9 {
+            if o < *l || o > *h {
+                return None;
+            }
+            continue;
+        }
+        let (a, b) = ((l - o) / d, (h - o) / d);
+        t0 = t0.max(a.min(b));
+        t1 = t1.min(a.max(b));
+    }
+    (t1 > t0).then_some((t0, t1))
 }

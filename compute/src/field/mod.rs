@@ -15,7 +15,7 @@ mod train;
 pub use background::{BG_CHANNELS, Background};
 pub use camera::{PinholeCamera, Ray};
 pub use grad::{GradBuf, SparseAdam};
-pub use grid::{AUX, CHANNELS, Corners, DENSITY, VoxelField, sigmoid, softplus};
+pub use grid::{AUX, CHANNELS, Corners, DENSITY, VoxelField, ray_aabb, sigmoid, softplus};
 pub use occupancy::Occupancy;
 pub use priors::{GeometryPriors, LinePrior, PlanePrior};
 pub use render::{

@@ -36,8 +36,24 @@ const LATTICE: usize = 3;
 const RADIUS: isize = 2;
 
 impl GeometryPriors {
-    /// Renders the coarse field's depth in every view and fits each lattice
-    /// point's neighbourhood: flat ones give plane priors, thin ones lines.
+    /// Renders the coarse field's depth in every view and fits the lattice.
+    /// Fits the views' stereo depths, a lattice of `step` pixels.
+    pub fn from_depth_priors(views: &[TrainView], step: usize, reach: f32) -> Self {
+        let mut out = Self::default();
+        for view in views {
+            let c = &view.camera;
+            let (lw, lh) = (c.width.div_ceil(step), c.height.div_ceil(step));
+            let mut lattice = vec![None; lw * lh];
+            for &(pixel, t) in &view.depth_prior {
+                let (x, y) = (pixel % c.width, pixel / c.width);
+                let ray = c.ray(x, y);
+                lattice[(y / step) * lw + x / step] = Some((point(&ray, t), ray));
+            }
+            fit_lattice(&lattice, lw, lh, reach, &mut out);
+        }
+        out
+    }
+
     pub fn from_coarse(
         field: &VoxelField,
         background: &Background,
@@ -60,51 +76,63 @@ impl GeometryPriors {
                     (o.opacity > 0.9).then(|| (point(&ray, o.depth), ray))
                 })
                 .collect();
-            for k in 0..lattice.len() {
-                let Some((p, ray)) = lattice[k] else { continue };
-                let (x, y) = ((k % lw) as isize, (k / lw) as isize);
-                let mut nbrs = Vec::with_capacity(25);
-                for dy in -RADIUS..=RADIUS {
-                    for dx in -RADIUS..=RADIUS {
-                        let (nx, ny) = (x + dx, y + dy);
-                        if nx < 0 || ny < 0 || nx >= lw as isize || ny >= lh as isize {
-                            continue;
-                        }
-                        if let Some((q, _)) = lattice[ny as usize * lw + nx as usize]
-                            && dist(p, q) < reach * (1.0 + dx.abs().max(dy.abs()) as f32)
-                        {
-                            nbrs.push(q);
-                        }
-                    }
-                }
-                if nbrs.len() < 8 {
+            fit_lattice(&lattice, lw, lh, reach, &mut out);
+        }
+        out
+    }
+}
+
+/// Fits each lattice point's neighbourhood: flat ones give plane priors, thin
+/// ones lines.
+fn fit_lattice(
+    lattice: &[Option<([f32; 3], Ray)>],
+    lw: usize,
+    lh: usize,
+    reach: f32,
+    out: &mut GeometryPriors,
+) {
+    for k in 0..lattice.len() {
+        let Some((p, ray)) = lattice[k] else { continue };
+        let (x, y) = ((k % lw) as isize, (k / lw) as isize);
+        let mut nbrs = Vec::with_capacity(25);
+        for dy in -RADIUS..=RADIUS {
+            for dx in -RADIUS..=RADIUS {
+                let (nx, ny) = (x + dx, y + dy);
+                if nx < 0 || ny < 0 || nx >= lw as isize || ny >= lh as isize {
                     continue;
                 }
-                let (mean, vals, vecs) = pca(&nbrs);
-                let total = vals[0] + vals[1] + vals[2];
-                if total <= 0.0 {
-                    continue;
-                }
-                if vals[0] / total < 0.01 {
-                    // Smallest axis: the plane normal, turned to face the camera.
-                    let mut n = vecs[0];
-                    if dot(n, ray.dir) > 0.0 {
-                        n = n.map(|x| -x);
-                    }
-                    out.plane.push(PlanePrior {
-                        point: p,
-                        normal: n,
-                    });
-                } else if vals[2] / total > 0.95 {
-                    out.line.push(LinePrior {
-                        ray,
-                        x0: mean,
-                        v: vecs[2],
-                    });
+                if let Some((q, _)) = lattice[ny as usize * lw + nx as usize]
+                    && dist(p, q) < reach * (1.0 + dx.abs().max(dy.abs()) as f32)
+                {
+                    nbrs.push(q);
                 }
             }
         }
-        out
+        if nbrs.len() < 8 {
+            continue;
+        }
+        let (mean, vals, vecs) = pca(&nbrs);
+        let total = vals[0] + vals[1] + vals[2];
+        if total <= 0.0 {
+            continue;
+        }
+        if vals[0] / total < 0.01 {
+            // Smallest axis: the plane normal, turned to face the camera.
+            let mut n = vecs[0];
+            if dot(n, ray.dir) > 0.0 {
+                n = n.map(|x| -x);
+            }
+            out.plane.push(PlanePrior {
+                point: p,
+                normal: n,
+            });
+        } else if vals[2] / total > 0.95 {
+            out.line.push(LinePrior {
+                ray,
+                x0: mean,
+                v: vecs[2],
+            });
+        }
     }
 }
 

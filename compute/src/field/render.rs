@@ -63,6 +63,10 @@ pub struct RayGradient {
     /// FreeNeRF's occlusion regulariser against fog in front of the cameras.
     pub near_penalty: f32,
     pub near_penalty_reach: f32,
+    /// ∂L/∂(light stopped before `front_cutoff` metres): penalises matter in
+    /// front of a known surface.
+    pub front: f32,
+    pub front_cutoff: f32,
 }
 
 /// Per-thread storage reused between rays.
@@ -162,12 +166,19 @@ pub fn backward_ray(
     }
     suffix[4] = t_final * t_far;
     let delta = settings.step;
+    // The free-space term's value is 1 per sample before the cutoff, 0 after
+    // and 0 for the background, so its suffix starts at zero.
+    let mut front_suffix = 0f32;
     for s in scratch.samples.iter().rev() {
         let values = [s.colour[0], s.colour[1], s.colour[2], s.colour[3], s.t];
         let keep = s.transmittance * (1.0 - s.alpha);
         let mut d_sigma = grad.sparsity;
         if s.t < grad.near_penalty_reach {
             d_sigma += grad.near_penalty;
+        }
+        let in_front = if s.t < grad.front_cutoff { 1.0 } else { 0.0 };
+        if grad.front != 0.0 {
+            d_sigma += delta * grad.front * (keep * in_front - front_suffix);
         }
         for c in 0..VALUES {
             d_sigma += delta * g[c] * (keep * values[c] - suffix[c]);
@@ -180,6 +191,7 @@ pub fn backward_ray(
             suffix[c] += w * values[c];
         }
         suffix[4] += w * s.t;
+        front_suffix += w * in_front;
         grads.add_corners(&s.corners, &d_raw);
     }
 }

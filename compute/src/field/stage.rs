@@ -21,6 +21,8 @@ pub(super) struct Stage<'a> {
     pub sampler: &'a RaySampler,
     pub offsets: &'a [usize],
     pub config: &'a TrainConfig,
+    /// (global pixel, stereo distance) of every matched pixel.
+    pub depth_rays: &'a [(usize, f32)],
 }
 
 impl Stage<'_> {
@@ -51,9 +53,15 @@ impl Stage<'_> {
         let sparsity = self.config.gamma_sparse;
         for it in 0..stage.iterations {
             // Draws happen on one thread so the batch is the same for any thread count.
-            let batch: Vec<(usize, f32)> = (0..stage.rays_per_batch)
-                .map(|_| (self.sampler.sample(rng), rng.gen_range(0.0..1.0)))
+            let mut batch: Vec<(usize, f32, Option<f32>)> = (0..stage.rays_per_batch)
+                .map(|_| (self.sampler.sample(rng), rng.gen_range(0.0..1.0), None))
                 .collect();
+            if !self.depth_rays.is_empty() {
+                for _ in 0..self.config.depth_rays_per_batch {
+                    let (pixel, t) = self.depth_rays[rng.gen_range(0..self.depth_rays.len())];
+                    batch.push((pixel, rng.gen_range(0.0..1.0), Some(t)));
+                }
+            }
             let chunk = batch.len().div_ceil(threads);
             let occupancy = fine.map(|f| f.0);
             let scale = 1.0 / batch.len() as f32;
@@ -64,7 +72,7 @@ impl Stage<'_> {
                 .map(|(buf, rays)| {
                     let mut scratch = RayScratch::default();
                     let mut err = 0.0;
-                    for &(pixel, offset) in rays {
+                    for &(pixel, offset, depth) in rays {
                         let (v, p) = self.locate(pixel);
                         let view = &self.views[v];
                         let ray = view
@@ -93,6 +101,11 @@ impl Stage<'_> {
                         }
                         let da = out.aux - view.aux[p];
                         g.aux = 2.0 * self.config.aux_weight * da * scale;
+                        if let Some(t) = depth {
+                            g.depth = 2.0 * self.config.depth_weight * (out.depth - t) * scale;
+                            g.front = self.config.free_space_weight * scale;
+                            g.front_cutoff = t - self.config.front_margin;
+                        }
                         backward_ray(field_ref, &settings, &scratch, &g, buf);
                     }
                     err

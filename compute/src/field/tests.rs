@@ -177,6 +177,7 @@ fn training_grows_density_where_the_views_agree_on_a_surface() {
                 rgb,
                 aux,
                 sampling: vec![1.0; size * size],
+                depth_prior: Vec::new(),
             }
         })
         .collect();

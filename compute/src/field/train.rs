@@ -25,6 +25,8 @@ pub struct TrainView {
     pub aux: Vec<f32>,
     /// Row-major ray-sampling weights (saliency, or all equal).
     pub sampling: Vec<f32>,
+    /// Stereo matches: (pixel, distance along its ray, metres).
+    pub depth_prior: Vec<(usize, f32)>,
 }
 
 /// One stage of coarse-to-fine training.
@@ -58,6 +60,16 @@ pub struct TrainConfig {
     /// metres of the camera (0 switches it off).
     pub near_penalty: f32,
     pub near_penalty_reach: f32,
+    /// Rays with a stereo depth added to every batch.
+    pub depth_rays_per_batch: usize,
+    /// Weight of (rendered depth − stereo depth)² on those rays.
+    pub depth_weight: f32,
+    /// Weight of the light stopped more than `front_margin` metres before the
+    /// stereo depth: the free space in front of a matched surface.
+    pub free_space_weight: f32,
+    pub front_margin: f32,
+    /// Lattice step, pixels, of the stereo depths (for the plane fits).
+    pub depth_lattice: usize,
     /// Opacity of one voxel of the initial field.
     pub alpha_init: f32,
     pub near: f32,
@@ -89,6 +101,11 @@ impl Default for TrainConfig {
             tv_density: 1e-6,
             near_penalty: 1e-2,
             near_penalty_reach: 1.0,
+            depth_rays_per_batch: 1024,
+            depth_weight: 0.05,
+            free_space_weight: 0.5,
+            front_margin: 0.15,
+            depth_lattice: 4,
             alpha_init: 1e-4,
             near: 0.2,
             seed: 0,
@@ -164,11 +181,17 @@ pub fn train(
     let dims = [0, 1, 2].map(|k| (((hi[k] - lo[k]) / c).ceil() as usize).max(2));
     let mut field = VoxelField::empty(dims, lo, c, config.alpha_init);
     let mut background = Background::new(32, 16);
+    let depth_rays: Vec<(usize, f32)> = views
+        .iter()
+        .zip(&offsets)
+        .flat_map(|(v, &o)| v.depth_prior.iter().map(move |&(p, t)| (o + p, t)))
+        .collect();
     let mut stage = Stage {
         views,
         sampler: &sampler,
         offsets: &offsets,
         config,
+        depth_rays: &depth_rays,
     };
     let coarse_settings = settings_for(&field, config);
     if !any_ray_hits(views, &field, &coarse_settings) {
@@ -184,10 +207,18 @@ pub fn train(
         progress,
     );
 
-    let priors = if config.gamma_plane > 0.0 || config.gamma_line > 0.0 {
-        GeometryPriors::from_coarse(&field, &background, views, &coarse_settings)
-    } else {
+    let has_stereo = views.iter().any(|v| !v.depth_prior.is_empty());
+    let priors = if !(config.gamma_plane > 0.0 || config.gamma_line > 0.0) {
         GeometryPriors::default()
+    } else if has_stereo {
+        // Matched points are better evidence than the coarse field's guess.
+        GeometryPriors::from_depth_priors(
+            views,
+            config.depth_lattice,
+            3.0 * config.coarse.voxel_size as f32,
+        )
+    } else {
+        GeometryPriors::from_coarse(&field, &background, views, &coarse_settings)
     };
     let mut fine = field.resample(config.fine.voxel_size);
     let fine_settings = settings_for(&fine, config);

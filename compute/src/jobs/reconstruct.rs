@@ -206,6 +206,8 @@ fn parameters(o: &ReconstructOptions, views: Option<usize>) -> Vec<Parameter> {
         ("mesh_tile_m", MESH_TILE_M.to_string()),
         ("saliency", format!("{:?}", o.saliency)),
         ("saliency_sampling", o.saliency_sampling.to_string()),
+        ("stereo", format!("{:?}", o.stereo)),
+        ("stereo_depth", o.stereo_depth.to_string()),
         ("surface_alpha", o.surface_alpha.to_string()),
         ("train", format!("{:?}", o.train)),
         ("views", views.map_or("all".into(), |n| n.to_string())),

@@ -92,6 +92,8 @@ pub struct Row {
     pub recall_10cm: f64,
     /// Mean over the held-out views.
     pub psnr_db: f64,
+    /// Median |rendered − true| / true z-depth where the render is opaque.
+    pub depth_rel_error: f64,
     pub seconds: f64,
     pub mesh_triangles: usize,
 }
@@ -117,7 +119,7 @@ pub fn run(
                 let row = measure(&data, n, m, quick, &artefacts)?;
                 if !out.json {
                     println!(
-                        "{:<7} {:<30} {} views  chamfer {:.3} m  F1@10cm {:.3}  F1@5cm {:.3}  PSNR {:.2} dB  ({:.0} s)",
+                        "{:<7} {:<30} {} views  chamfer {:.3} m  F1@10cm {:.3}  F1@5cm {:.3}  PSNR {:.2} dB  depth err {:.3}  ({:.0} s)",
                         row.scene,
                         m.label(),
                         n,
@@ -125,6 +127,7 @@ pub fn run(
                         row.f1_10cm,
                         row.f1_5cm,
                         row.psnr_db,
+                        row.depth_rel_error,
                         row.seconds
                     );
                 }
@@ -172,6 +175,15 @@ fn measure(
         .filter(|i| !train_idx.contains(i))
         .map(|i| &data.views[i])
         .collect();
+    // Held-out views, or the training views when none is left out.
+    let eval_idx: Vec<usize> = if held_out.is_empty() {
+        train_idx.clone()
+    } else {
+        (0..data.views.len())
+            .filter(|i| !train_idx.contains(i))
+            .collect()
+    };
+    let depth_error = median_depth_error(data, &recon.trained, &eval_idx);
     let renders: Vec<ImageF32> = held_out
         .iter()
         .map(|v| render_view(&recon.trained, &v.camera).image)
@@ -217,6 +229,7 @@ fn measure(
         precision_10cm: f10.precision,
         recall_10cm: f10.recall,
         psnr_db: psnrs.iter().sum::<f64>() / psnrs.len().max(1) as f64,
+        depth_rel_error: depth_error,
         seconds,
         mesh_triangles: recon.mesh.triangles.len(),
     })
@@ -236,6 +249,32 @@ fn side_by_side(a: &ImageF32, b: &ImageF32) -> ImageF32 {
         }
     }
     out
+}
+
+fn median_depth_error(
+    data: &BenchScene,
+    trained: &twinvault_compute::field::TrainedField,
+    views: &[usize],
+) -> f64 {
+    let mut errors = Vec::new();
+    for &i in views {
+        let cam = &data.views[i].camera;
+        let r = render_view(trained, cam);
+        let fwd = cam.forward();
+        for (p, gt) in data.depths[i].iter().enumerate() {
+            if *gt <= 0.0 || r.opacity[p] < 0.5 {
+                continue;
+            }
+            let ray = cam.ray(p % cam.width, p / cam.width);
+            let cos: f64 = (0..3).map(|k| f64::from(ray.dir[k]) * fwd[k]).sum();
+            errors.push((f64::from(r.depth[p]) * cos - f64::from(*gt)).abs() / f64::from(*gt));
+        }
+    }
+    if errors.is_empty() {
+        f64::NAN
+    } else {
+        super::median(&mut errors)
+    }
 }
 
 fn inside(p: &[f64; 3], roi: &[[f64; 3]; 2]) -> bool {

@@ -17,6 +17,8 @@ pub const ROUTE_VIEWS: usize = 9;
 pub struct BenchScene {
     pub name: &'static str,
     pub views: Vec<InputView>,
+    /// Ground-truth z-depth of each view, metres, 0 where nothing was hit.
+    pub depths: Vec<Vec<f32>>,
     /// Surface samples of the true geometry that some route view saw.
     pub gt_points: Vec<[f64; 3]>,
     /// The box the ground truth covers: the reconstruction bounds.
@@ -39,6 +41,7 @@ pub fn synthesise(scene: Scene, dir: &Path, width: u32, height: u32) -> anyhow::
     let epoch = dir.join(&summary.epochs[0].dir);
     let set = twinvault_ingest::cameras::transforms::read(&epoch.join("transforms.json"))?;
     let mut views = Vec::with_capacity(set.frames.len());
+    let mut depths = Vec::with_capacity(set.frames.len());
     for f in &set.frames {
         let bytes = std::fs::read(&f.image_path)
             .with_context(|| format!("reading {}", f.image_path.display()))?;
@@ -51,15 +54,34 @@ pub fn synthesise(scene: Scene, dir: &Path, width: u32, height: u32) -> anyhow::
         let pose = f.reference_pose.unwrap_or(f.pose);
         let camera = camera(&k, &pose).map_err(|e| anyhow::anyhow!("{}: {e}", f.field))?;
         views.push(InputView { camera, image });
+        let stem = f.file_name.trim_end_matches(".png");
+        let npy = epoch.join("gt/depth").join(format!("{stem}.npy"));
+        depths.push(read_npy(
+            &std::fs::read(&npy).with_context(|| format!("reading {}", npy.display()))?,
+        ));
     }
     let cloud = twinvault_ingest::geometry::ply::read_ply_points(&epoch.join("gt/points.ply"))?;
     let roi = read_roi(&dir.join("scene.json"))?;
     Ok(BenchScene {
         name: scene.name(),
         views,
+        depths,
         gt_points: cloud.positions,
         roi,
     })
+}
+
+/// The float32 payload of a version-1 `.npy` file, as the synth writes them.
+fn read_npy(bytes: &[u8]) -> Vec<f32> {
+    let header = bytes
+        .get(8..10)
+        .map_or(0, |b| u16::from_le_bytes([b[0], b[1]]) as usize);
+    bytes
+        .get(10 + header..)
+        .unwrap_or_default()
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect()
 }
 
 fn read_roi(path: &Path) -> anyhow::Result<[[f64; 3]; 2]> {
