@@ -1,6 +1,6 @@
-//! The `twinvault` CLI (and, with the API issue, the gRPC server): argument parsing,
-//! configuration, output in text or JSON, and the wiring from commands to the store
-//! and the jobs.
+//! The `twinvault` CLI and the gRPC server (`server`: tonic, TLS, tokens and
+//! roles): argument parsing, configuration, output in text or JSON, and the
+//! wiring from commands and RPCs to the store and the jobs.
 //!
 //! ```no_run
 //! use clap::Parser;

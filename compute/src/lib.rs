@@ -1,11 +1,20 @@
-//! Pure algorithms of the twin pipeline (`freq`, `field`, `mesh`, `localize`,
-//! `change`, `fusion`, `metrics`) and the jobs that bind them to the store.
+//! Pure algorithms of the twin pipeline and the jobs that bind them to the store.
 //!
-//! Algorithms take and return in-memory types and never touch the store; jobs
-//! load records, call them and commit a version. The algorithms arrive with the
-//! reconstruction and update issues.
+//! Algorithms take and return in-memory types and never touch the store:
+//! `freq` (frequency-domain enhancement and saliency, seed equations 1–4),
+//! `stereo` (plane-sweep depths between posed views), `field` (the voxel
+//! radiance field, equations 5–8), `mesh` (marching cubes), `metrics`
+//! (Chamfer, F1, PSNR) and `reconstruct`, which chains them. `jobs` load
+//! records, call them and commit a version. Localization, change detection
+//! and fusion arrive with the update issue.
 //!
 //! ```
+//! use twinvault_compute::freq::{EnhanceConfig, ImageF32, enhance};
+//! use twinvault_compute::metrics::chamfer;
+//!
+//! let flat = ImageF32::filled(16, 12, 3, 0.4);
+//! assert_eq!(enhance(&flat, &EnhanceConfig::default()), flat);
+//! assert_eq!(chamfer(&[[0.0, 0.0, 0.0]], &[[0.0, 0.0, 0.1]]), 0.1);
 //! assert_eq!(twinvault_compute::CODE_VERSION, env!("CARGO_PKG_VERSION"));
 //! ```
 

@@ -2,9 +2,11 @@
 //! retrieval of code provisions (LanceDB), and report writing and verification.
 //!
 //! This slice holds the classical segmenter (`segment`), the measurement of masks
-//! in 3-D (`quantify`), the association of defects over epochs (`track`) and the
-//! rating of one measured defect against provisions held as data (`rate`). Every
-//! algorithm is a pure function over in-memory types; jobs bind them to the store.
+//! in 3-D (`quantify`), the association of defects over epochs (`track`), the
+//! rating of one measured defect against provisions held as data (`rate`) and
+//! lifecycle analytics (`analytics`: condition-state Markov chains, growth fits,
+//! the condition index). Every algorithm is a pure function over in-memory types;
+//! jobs bind them to the store.
 //!
 //! ```
 //! assert!(twinvault_diagnose::DEFECT_CLASSES.contains(&"crack"));
