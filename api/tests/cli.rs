@@ -2,29 +2,10 @@
 //! errors with a non-zero exit for bad input, leaving the store unchanged.
 
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Command;
 
-fn twinvault(store: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_twinvault"))
-        .arg("--store")
-        .arg(store)
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn ok_json(store: &Path, args: &[&str]) -> serde_json::Value {
-    let mut all = vec!["--json"];
-    all.extend_from_slice(args);
-    let out = twinvault(store, &all);
-    assert!(
-        out.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout)
-        .unwrap_or_else(|e| panic!("{args:?}: {e}: {}", String::from_utf8_lossy(&out.stdout)))
-}
+mod cli_support;
+use cli_support::{ok_json, twinvault};
 
 fn fails_with(store: &Path, args: &[&str], needle: &str) {
     let out = twinvault(store, args);

@@ -2,7 +2,10 @@
 //! on a tiny synthetic epoch (64×48, 3 views) with a small iteration budget.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
+
+mod cli_support;
+use cli_support::{ok_json, twinvault};
 
 use twinvault_compute::jobs::epoch::load_epoch;
 use twinvault_compute::jobs::load_version_field;
@@ -15,28 +18,6 @@ const ASSET: &str = "br";
 const DATE: &str = "2025-01-01";
 /// A box around the middle span that the three route views all see.
 const BOUNDS: &str = "--bounds=-4,-3,-1,4,3,7";
-
-fn twinvault(store: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_twinvault"))
-        .arg("--store")
-        .arg(store)
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn ok_json(store: &Path, args: &[&str]) -> serde_json::Value {
-    let mut all = vec!["--json"];
-    all.extend_from_slice(args);
-    let out = twinvault(store, &all);
-    assert!(
-        out.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout)
-        .unwrap_or_else(|e| panic!("{args:?}: {e}: {}", String::from_utf8_lossy(&out.stdout)))
-}
 
 /// A store holding asset `br` and the synthetic bridge's first epoch; returns
 /// the store and the epoch folder.

@@ -4,7 +4,7 @@ use twinvault_compute::field::{PinholeCamera, Ray};
 use twinvault_compute::freq::{EnhanceConfig, enhance};
 use twinvault_compute::inputs::{camera, decode_rgb};
 use twinvault_compute::stereo::{StereoConfig, StereoView, cross_check, plane_sweep};
-use twinvault_ingest::synth::{Scene, SynthConfig, write_scene};
+use twinvault_ingest::synth::{Scene, SynthConfig, read_npy_f32, write_scene};
 
 #[test]
 fn cross_checked_stereo_depths_on_the_synthetic_bridge_are_within_a_few_percent() {
@@ -28,9 +28,8 @@ fn cross_checked_stereo_depths_on_the_synthetic_bridge_are_within_a_few_percent(
         cams.push(camera(&k, &f.reference_pose.unwrap_or(f.pose)).unwrap());
         lumas.push(enhance(&img, &EnhanceConfig::default()).luminance());
         let stem = f.file_name.trim_end_matches(".png");
-        depths.push(read_npy(
-            &std::fs::read(epoch.join("gt/depth").join(format!("{stem}.npy"))).unwrap(),
-        ));
+        let npy = std::fs::read(epoch.join("gt/depth").join(format!("{stem}.npy"))).unwrap();
+        depths.push(read_npy_f32(&npy).unwrap().2);
     }
     let views: Vec<StereoView<'_>> = cams
         .iter()
@@ -75,13 +74,4 @@ fn cross_checked_stereo_depths_on_the_synthetic_bridge_are_within_a_few_percent(
         median(&after) < median(&before),
         "the cross-check removes wrong matches"
     );
-}
-
-/// The float32 payload of a version-1 `.npy` file (the synth's depth maps).
-fn read_npy(bytes: &[u8]) -> Vec<f32> {
-    let header = u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
-    bytes[10 + header..]
-        .chunks_exact(4)
-        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-        .collect()
 }

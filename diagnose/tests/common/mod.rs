@@ -41,14 +41,9 @@ pub fn epoch_dir(month: u32) -> PathBuf {
 /// A float32 C-order `.npy` (the synth's depth files).
 pub fn read_npy_f32(path: &Path) -> Vec<f32> {
     let bytes = std::fs::read(path).unwrap();
-    assert_eq!(&bytes[..6], b"\x93NUMPY");
-    let hlen = u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
-    let header = std::str::from_utf8(&bytes[10..10 + hlen]).unwrap();
-    assert!(header.contains("'<f4'"), "{header}");
-    bytes[10 + hlen..]
-        .chunks_exact(4)
-        .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
-        .collect()
+    twinvault_ingest::synth::read_npy_f32(&bytes)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        .2
 }
 
 /// One frame: camera (true pose), world map from GT depth, GT instances, image.

@@ -58,7 +58,7 @@ use defects::{EpochDefects, Plans};
 use light::Lighting;
 
 pub use defects::DefectClass;
-pub use npy::npy_f32;
+pub use npy::{npy_f32, read_npy_f32};
 pub use records::{DefectRecord, DefectsFile};
 
 /// Which asset to synthesise.

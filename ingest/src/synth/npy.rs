@@ -21,9 +21,69 @@ pub fn npy_f32(data: &[f32], h: usize, w: usize) -> Vec<u8> {
     out
 }
 
+/// Reads what [`npy_f32`] writes: `(h, w, data)` of a 2-D little-endian
+/// float32 C-order array, or why the bytes are not one.
+pub fn read_npy_f32(bytes: &[u8]) -> std::result::Result<(usize, usize, Vec<f32>), String> {
+    if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {
+        return Err("not a .npy file (no \\x93NUMPY magic)".into());
+    }
+    let hlen = usize::from(u16::from_le_bytes([bytes[8], bytes[9]]));
+    let header = bytes
+        .get(10..10 + hlen)
+        .and_then(|h| std::str::from_utf8(h).ok())
+        .ok_or("header is cut short or not text")?;
+    if !header.contains("'descr': '<f4'") || !header.contains("'fortran_order': False") {
+        return Err(format!(
+            "header {header:?} is not little-endian float32 in C order"
+        ));
+    }
+    let shape: Vec<usize> = header
+        .split("'shape': (")
+        .nth(1)
+        .and_then(|s| s.split(')').next())
+        .ok_or("header has no shape")?
+        .split(',')
+        .filter(|s| !s.trim().is_empty())
+        .map(|s| {
+            s.trim()
+                .parse()
+                .map_err(|_| format!("shape entry {s:?} is not a number"))
+        })
+        .collect::<std::result::Result<_, _>>()?;
+    let [h, w] = shape[..] else {
+        return Err(format!("shape {shape:?} is not 2-D"));
+    };
+    let data: Vec<f32> = bytes[10 + hlen..]
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect();
+    if data.len() != h * w || !(bytes.len() - 10 - hlen).is_multiple_of(4) {
+        return Err(format!(
+            "{} data bytes for shape ({h}, {w})",
+            bytes.len() - 10 - hlen
+        ));
+    }
+    Ok((h, w, data))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn what_is_written_reads_back_and_bad_bytes_are_refused() {
+        let bytes = npy_f32(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0], 2, 3);
+        assert_eq!(
+            read_npy_f32(&bytes).unwrap(),
+            (2, 3, vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
+        );
+        assert!(
+            read_npy_f32(&bytes[..bytes.len() - 4])
+                .unwrap_err()
+                .contains("data bytes")
+        );
+        assert!(read_npy_f32(b"PNG").unwrap_err().contains("magic"));
+    }
 
     #[test]
     fn header_is_aligned_and_parsable() {

@@ -7,7 +7,7 @@ use anyhow::Context;
 use twinvault_compute::field::PinholeCamera;
 use twinvault_compute::inputs::{camera, decode_rgb};
 use twinvault_compute::reconstruct::InputView;
-use twinvault_ingest::synth::{Scene, SynthConfig, write_scene};
+use twinvault_ingest::synth::{Scene, SynthConfig, read_npy_f32, write_scene};
 
 /// Route views synthesised per scene; training subsets are drawn from them and
 /// the rest are held out for PSNR.
@@ -56,9 +56,10 @@ pub fn synthesise(scene: Scene, dir: &Path, width: u32, height: u32) -> anyhow::
         views.push(InputView { camera, image });
         let stem = f.file_name.trim_end_matches(".png");
         let npy = epoch.join("gt/depth").join(format!("{stem}.npy"));
-        depths.push(read_npy(
-            &std::fs::read(&npy).with_context(|| format!("reading {}", npy.display()))?,
-        ));
+        let bytes = std::fs::read(&npy).with_context(|| format!("reading {}", npy.display()))?;
+        let (_, _, depth) =
+            read_npy_f32(&bytes).map_err(|e| anyhow::anyhow!("{}: {e}", npy.display()))?;
+        depths.push(depth);
     }
     let cloud = twinvault_ingest::geometry::ply::read_ply_points(&epoch.join("gt/points.ply"))?;
     let roi = read_roi(&dir.join("scene.json"))?;
@@ -69,19 +70,6 @@ pub fn synthesise(scene: Scene, dir: &Path, width: u32, height: u32) -> anyhow::
         gt_points: cloud.positions,
         roi,
     })
-}
-
-/// The float32 payload of a version-1 `.npy` file, as the synth writes them.
-fn read_npy(bytes: &[u8]) -> Vec<f32> {
-    let header = bytes
-        .get(8..10)
-        .map_or(0, |b| u16::from_le_bytes([b[0], b[1]]) as usize);
-    bytes
-        .get(10 + header..)
-        .unwrap_or_default()
-        .chunks_exact(4)
-        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-        .collect()
 }
 
 fn read_roi(path: &Path) -> anyhow::Result<[[f64; 3]; 2]> {
