@@ -40,6 +40,8 @@ pub struct Objects {
     backend: Arc<dyn ObjectBackend>,
     level: i32,
     stats: Arc<WriteStats>,
+    /// Cores to compress on, read once: the lookup costs syscalls.
+    threads: usize,
 }
 
 impl Objects {
@@ -48,6 +50,7 @@ impl Objects {
             backend,
             level: DEFAULT_LEVEL,
             stats: Arc::default(),
+            threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
         }
     }
 
@@ -105,7 +108,7 @@ impl Objects {
                 })
         };
         let total: usize = fresh.iter().map(|(_, b)| b.len()).sum();
-        let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let threads = self.threads;
         if threads == 1 || total < PARALLEL_BYTES {
             return fresh.iter().map(compress).collect();
         }

@@ -102,6 +102,7 @@ pub(super) fn run(
     let as_of_growth_uniform = growth(&u30.as_of, &u1.as_of);
     let report = json!({
         "write_ratio_vs_raw": write.ratio,
+        "write_ratio_vs_raw_parallel": write.ratio_vs_parallel,
         "write_raw_mb_s": write.raw_mb_s,
         "write_objects_mb_s": write.objects_mb_s,
         "write_object_bytes": 65_536,
@@ -169,6 +170,8 @@ pub(super) fn run(
 
 struct WriteResult {
     ratio: f64,
+    /// Against raw writes spread over as many threads as the object writer uses.
+    ratio_vs_parallel: f64,
     raw_mb_s: f64,
     objects_mb_s: f64,
     compression: f64,
@@ -184,6 +187,36 @@ fn brick_payload(seed: u64) -> Vec<u8> {
         .collect()
 }
 
+/// Seconds to write and fsync each payload as its own file, on `threads` threads.
+fn raw_writes(dir: &Path, payloads: &[Vec<u8>], threads: usize) -> anyhow::Result<f64> {
+    std::fs::create_dir_all(dir)?;
+    let write = |(i, p): (usize, &Vec<u8>)| -> std::io::Result<()> {
+        let mut f = File::create(dir.join(i.to_string()))?;
+        f.write_all(p)?;
+        f.sync_all()
+    };
+    let start = Instant::now();
+    let chunk = payloads.len().div_ceil(threads);
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = payloads
+            .chunks(chunk)
+            .enumerate()
+            .map(|(c, part)| {
+                scope.spawn(move || {
+                    part.iter()
+                        .enumerate()
+                        .try_for_each(|(i, p)| write((c * chunk + i, p)))
+                })
+            })
+            .collect();
+        handles.into_iter().try_for_each(|h| {
+            h.join()
+                .map_err(|_| std::io::Error::other("a raw writer thread panicked"))?
+        })
+    })?;
+    Ok(start.elapsed().as_secs_f64())
+}
+
 /// Object writes (hash, compress, temp file, fsync, rename, directory fsync) over
 /// raw write + fsync of the same bytes; alternating rounds, median ratio.
 fn write_ratio(dir: &Path, count: usize) -> anyhow::Result<WriteResult> {
@@ -191,21 +224,15 @@ fn write_ratio(dir: &Path, count: usize) -> anyhow::Result<WriteResult> {
     let objects = Objects::new(Arc::new(LocalBackend::open(dir.join("objects"))?));
     let bar = progress_bar(5, "object writes vs raw");
     let (mut ratios, mut raw_rates, mut obj_rates) = (vec![], vec![], vec![]);
+    let mut parallel_ratios = vec![];
     let mut compression = 0.0;
     for round in 0..5u64 {
         let payloads: Vec<Vec<u8>> = (0..count as u64)
             .map(|i| brick_payload(round * 1_000_003 + i))
             .collect();
         let bytes: usize = payloads.iter().map(Vec::len).sum();
-        let raw_dir = dir.join(format!("raw-{round}"));
-        std::fs::create_dir_all(&raw_dir)?;
-        let start = Instant::now();
-        for (i, p) in payloads.iter().enumerate() {
-            let mut f = File::create(raw_dir.join(i.to_string()))?;
-            f.write_all(p)?;
-            f.sync_all()?;
-        }
-        let raw = start.elapsed().as_secs_f64();
+        let raw = raw_writes(&dir.join(format!("raw-{round}")), &payloads, 1)?;
+        let raw_parallel = raw_writes(&dir.join(format!("raw-par-{round}")), &payloads, 4)?;
         let stored_before = objects.stats().stored_bytes();
         let start = Instant::now();
         // A version's bricks are written as one batch; 32 is a small local update.
@@ -215,6 +242,7 @@ fn write_ratio(dir: &Path, count: usize) -> anyhow::Result<WriteResult> {
         let obj = start.elapsed().as_secs_f64();
         compression = bytes as f64 / (objects.stats().stored_bytes() - stored_before) as f64;
         ratios.push(raw / obj);
+        parallel_ratios.push(raw_parallel / obj);
         raw_rates.push(bytes as f64 / raw / 1e6);
         obj_rates.push(bytes as f64 / obj / 1e6);
         bar.inc(1);
@@ -222,6 +250,7 @@ fn write_ratio(dir: &Path, count: usize) -> anyhow::Result<WriteResult> {
     bar.finish_and_clear();
     Ok(WriteResult {
         ratio: median(&mut ratios),
+        ratio_vs_parallel: median(&mut parallel_ratios),
         raw_mb_s: median(&mut raw_rates),
         objects_mb_s: median(&mut obj_rates),
         compression,

@@ -17,6 +17,9 @@ use twinvault_schema::ObjectId;
 use super::{ObjectBackend, ObjectMeta};
 use crate::{Result, StoreError};
 
+/// Objects of one batch written at once; a few keep the device's queue busy.
+const WRITER_THREADS: usize = 4;
+
 #[derive(Debug)]
 pub struct LocalBackend {
     root: PathBuf,
@@ -58,6 +61,18 @@ impl LocalBackend {
     }
 }
 
+impl LocalBackend {
+    /// Writes each object durably under its name; the caller syncs the folder.
+    fn write_all(&self, objects: &[&(ObjectId, &[u8])]) -> Result<usize> {
+        for (id, stored) in objects {
+            let dest = self.path_of(id);
+            let tmp = self.write_temp(id, stored)?;
+            fs::rename(&tmp, &dest).map_err(|e| StoreError::io(&dest, e))?;
+        }
+        Ok(objects.len())
+    }
+}
+
 fn sync_dir(dir: &Path) -> Result<()> {
     File::open(dir)
         .and_then(|d| d.sync_all())
@@ -66,16 +81,30 @@ fn sync_dir(dir: &Path) -> Result<()> {
 
 impl ObjectBackend for LocalBackend {
     fn put_many(&self, objects: &[(ObjectId, &[u8])]) -> Result<usize> {
-        let mut written = 0;
-        for (id, stored) in objects {
-            let dest = self.path_of(id);
-            if dest.exists() {
-                continue;
-            }
-            let tmp = self.write_temp(id, stored)?;
-            fs::rename(&tmp, &dest).map_err(|e| StoreError::io(&dest, e))?;
-            written += 1;
-        }
+        let missing: Vec<&(ObjectId, &[u8])> = objects
+            .iter()
+            .filter(|(id, _)| !self.path_of(id).exists())
+            .collect();
+        let writers = missing.len().min(WRITER_THREADS);
+        let written = if writers <= 1 {
+            self.write_all(&missing)?
+        } else {
+            // fsyncs wait on the device, not the CPU: several in flight overlap.
+            let chunk = missing.len().div_ceil(writers);
+            std::thread::scope(|scope| {
+                let handles: Vec<_> = missing
+                    .chunks(chunk)
+                    .map(|part| scope.spawn(move || self.write_all(part)))
+                    .collect();
+                handles.into_iter().try_fold(0, |sum, handle| {
+                    let n = handle.join().map_err(|_| StoreError::Backend {
+                        backend: self.location(None),
+                        reason: "an object writer thread panicked".into(),
+                    })??;
+                    Ok::<_, StoreError>(sum + n)
+                })
+            })?
+        };
         if written > 0 {
             sync_dir(&self.root)?;
         }
