@@ -20,4 +20,12 @@ done
 # protoc comes vendored (protoc-bin-vendored) for the project's own protos; a
 # system protoc is used when present. Nothing else is needed yet: sled, zstd and
 # the object store are pure crates.
-echo "setup: ok (target folder $CARGO_TARGET_DIR)"
+# DuckDB (PyPI) in a venv of its own, for the test that reads the Parquet exports
+# back with SQL (api/tests/compliance_duckdb.rs); headless Chromium for the report
+# screenshot is installed by tools/report-png.sh when it runs.
+venv="${TWINVAULT_VENV:-$HOME/.cache/twinvault-venv}"
+if ! "$venv/bin/python" -c 'import duckdb' >/dev/null 2>&1; then
+  python3 -m venv "$venv"
+  "$venv/bin/pip" install --quiet "duckdb==2.0.1"
+fi
+echo "setup: ok (target folder $CARGO_TARGET_DIR, duckdb in $venv)"

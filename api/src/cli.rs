@@ -370,6 +370,34 @@ pub enum BenchCommand {
         )]
         methods: Vec<String>,
     },
+    /// Table 4 of the seed: report quality (ROUGE-L, BLEU-4, rating and citation
+    /// accuracy) of the template, retrieval without geometry and the full chain.
+    Diagnose {
+        /// Report cases as JSON Lines (default: the project's, compiled in).
+        #[arg(long)]
+        cases: Option<PathBuf>,
+    },
+    /// The gRPC server on loopback under concurrent clients issuing history queries.
+    Api {
+        /// Measured seconds, after a warm-up of up to 5 s.
+        #[arg(long, default_value_t = 60)]
+        seconds: u64,
+        /// Concurrent clients.
+        #[arg(long, default_value_t = 32)]
+        clients: usize,
+        /// HTTP/2 connections the clients share.
+        #[arg(long, default_value_t = 4)]
+        connections: usize,
+        /// Years of quarterly epochs in the synthetic history.
+        #[arg(long, default_value_t = 5)]
+        years: usize,
+        /// Defects observed per epoch.
+        #[arg(long, default_value_t = 500)]
+        tracks: u64,
+        /// Scratch folder (default: a temporary one).
+        #[arg(long)]
+        dir: Option<PathBuf>,
+    },
 }
 
 #[derive(Debug, Args)]
@@ -412,6 +440,15 @@ pub enum ConcessionCommand {
         #[arg(long)]
         concession: String,
     },
+    /// Store a concession's requirements from JSON (a new id, or an amendment).
+    Create {
+        /// id, start_date, end_date, currency, daily_availability_charge,
+        /// defect_requirements, condition_floors, handback (see the README).
+        #[arg(long)]
+        file: PathBuf,
+    },
+    /// Every stored concession.
+    List,
 }
 
 #[derive(Debug, Args)]
@@ -435,5 +472,22 @@ pub enum ReportCommand {
         /// extent_mm, spacing_mm, section_loss.
         #[arg(long)]
         case: PathBuf,
+    },
+    /// Deadlines, deductions, condition index and handback outlook of an asset
+    /// under its concession: report.html, report.json and Parquet tables in --out.
+    Compliance {
+        #[arg(long)]
+        asset: String,
+        /// First day of the period, YYYY-MM-DD (default: the concession's start).
+        #[arg(long)]
+        from: Option<String>,
+        /// Last day of the period, YYYY-MM-DD (default: the last epoch).
+        #[arg(long)]
+        to: Option<String>,
+        /// The concession (default: the one the asset is assigned to).
+        #[arg(long)]
+        concession: Option<String>,
+        #[arg(long)]
+        out: PathBuf,
     },
 }

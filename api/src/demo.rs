@@ -136,6 +136,8 @@ fn components() -> Vec<Component> {
             replacement_cost: "1850000".into(),
             currency: "EUR".into(),
             name: "Deck".into(),
+            // The demo's deck slab, 3.2 m × 2.15 m.
+            quantity_m2: 6.88,
         },
         Component {
             id: "girder-1".into(),
@@ -145,6 +147,7 @@ fn components() -> Vec<Component> {
             replacement_cost: "640000".into(),
             currency: "EUR".into(),
             name: "Girder 1".into(),
+            quantity_m2: 9.6,
         },
     ]
 }

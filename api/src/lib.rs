@@ -19,6 +19,7 @@ pub mod demo;
 pub mod demo_data;
 mod output;
 pub mod progress;
+pub mod report;
 pub mod server;
 
 pub use commands::run;

@@ -11,7 +11,7 @@ use twinvault_compute::jobs::epoch::load_epoch;
 use twinvault_compute::jobs::load_version_field;
 use twinvault_compute::metrics::psnr;
 use twinvault_compute::reconstruct::render_view;
-use twinvault_ingest::synth::{Scene, SynthConfig, write_scene};
+use twinvault_ingest::synth::{SynthConfig, write_scene};
 use twinvault_store::Store;
 
 const ASSET: &str = "br";
@@ -22,17 +22,7 @@ const BOUNDS: &str = "--bounds=-4,-3,-1,4,3,7";
 /// A store holding asset `br` and the synthetic bridge's first epoch; returns
 /// the store and the epoch folder.
 fn setup(dir: &Path) -> (PathBuf, PathBuf) {
-    let config = SynthConfig {
-        scene: Scene::Bridge,
-        views: 3,
-        closeups: 0,
-        epochs: vec![0],
-        width: 64,
-        height: 48,
-        point_spacing: 0.2,
-        ..SynthConfig::default()
-    };
-    let summary = write_scene(&config, &dir.join("data"), &mut |_| {}).unwrap();
+    let summary = write_scene(&SynthConfig::tiny_bridge(), &dir.join("data"), &mut |_| {}).unwrap();
     let epoch = dir.join("data").join(&summary.epochs[0].dir);
     let store = dir.join("store");
     ok_json(&store, &["init"]);

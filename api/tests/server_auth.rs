@@ -4,6 +4,7 @@
 
 mod server_support;
 
+use server_support::matrix::check_cell;
 use server_support::upload::{chunks, file};
 use server_support::{Fixture, OTHER, OWN, authed, fixture};
 use tonic::{Code, Status};
@@ -148,23 +149,10 @@ async fn each_role_reaches_what_the_matrix_says_and_nothing_of_another_concessio
             for (role, want) in roles.iter().zip(expected) {
                 n += 1;
                 let token = f.token(OWN, *role);
-                let audit_before = f.store.audit_entries(0, 10_000).unwrap().len();
-                let got = call(&f, rpc, token, asset, n).await;
-                let code = got.as_ref().err().map_or(Code::Ok, |s| s.code());
-                assert_eq!(
-                    code, want,
-                    "{rpc:?} as {role} on {target}'s {asset}: {got:?}"
-                );
-                let audit_after = f.store.audit_entries(0, 10_000).unwrap();
+                let what = format!("{rpc:?} as {role} on {target}'s {asset}");
                 let is_write = matches!(rpc, Rpc::TagVersion | Rpc::UploadImages);
-                if is_write && code == Code::Ok {
-                    // The write is in the chain under the calling token's identity.
-                    let id = token.split('_').nth(1).unwrap();
-                    let last = &audit_after.last().unwrap().0;
-                    assert_eq!(last.actor, format!("token:{id}/{role}"), "{rpc:?}");
-                } else {
-                    assert_eq!(audit_after.len(), audit_before, "{rpc:?} as {role} wrote");
-                }
+                let call = call(&f, rpc, token, asset, n);
+                check_cell(&f, what, (*role, token), want, is_write, call).await;
             }
         }
     }

@@ -28,6 +28,8 @@ pub enum ComputeError {
     NoBounds(String),
     #[error("{0} holds non-finite values; nothing was stored")]
     NonFinite(String),
+    #[error("the job was cancelled; nothing was stored")]
+    Cancelled,
 }
 
 impl ComputeError {

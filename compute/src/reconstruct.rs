@@ -3,6 +3,8 @@
 //! priors, and its surface extracted. Each contribution can be switched off
 //! for the ablations of Table 1.
 
+use std::sync::atomic::AtomicBool;
+
 use twinvault_schema::Mesh;
 
 use crate::field::{
@@ -46,6 +48,49 @@ impl Default for ReconstructOptions {
             surface_alpha: 0.5,
         }
     }
+}
+
+impl ReconstructOptions {
+    /// Scales every stage's iterations by `f`; a scaled stage keeps at least
+    /// one. The error is the reason; the caller names the setting.
+    pub fn scale_iterations(&mut self, f: f64) -> Result<(), String> {
+        if !(f.is_finite() && f > 0.0) {
+            return Err(format!("{f} is not a positive number"));
+        }
+        for stage in [&mut self.train.coarse, &mut self.train.fine] {
+            stage.iterations = ((stage.iterations as f64 * f).round() as usize).max(1);
+        }
+        Ok(())
+    }
+
+    /// Every stage draws `rays` rays a batch.
+    pub fn set_rays_per_batch(&mut self, rays: usize) -> Result<(), String> {
+        if rays == 0 {
+            return Err("must be at least 1".into());
+        }
+        for stage in [&mut self.train.coarse, &mut self.train.fine] {
+            stage.rays_per_batch = rays;
+        }
+        Ok(())
+    }
+}
+
+/// `x0,y0,z0,x1,y1,z1` as a box, each minimum below its maximum. The error is
+/// the reason; the caller names the setting.
+pub fn parse_bounds(v: &[f64]) -> Result<[[f64; 3]; 2], String> {
+    let &[x0, y0, z0, x1, y1, z1] = v else {
+        return Err(format!(
+            "{} values given, 6 expected (x0,y0,z0,x1,y1,z1)",
+            v.len()
+        ));
+    };
+    let b = [[x0, y0, z0], [x1, y1, z1]];
+    if (0..3).any(|k| !(b[0][k].is_finite() && b[1][k].is_finite() && b[1][k] > b[0][k])) {
+        return Err(format!(
+            "{v:?} is not x0,y0,z0,x1,y1,z1 with each minimum below its maximum"
+        ));
+    }
+    Ok(b)
 }
 
 /// One input image and its camera (RGB, values in [0, 1]).
@@ -137,10 +182,12 @@ fn ray_box(bounds: &[[f64; 3]; 2], ray: &Ray) -> Option<(f32, f32)> {
     )
 }
 
-/// Trains the field and extracts its surface.
+/// Trains the field and extracts its surface; `cancel` stops training (see
+/// [`crate::field::train`]).
 pub fn reconstruct(
     inputs: &[InputView],
     options: &ReconstructOptions,
+    cancel: Option<&AtomicBool>,
     progress: &mut dyn FnMut(TrainProgress),
 ) -> Result<Reconstruction, TrainError> {
     let views = prepare_views(inputs, options);
@@ -149,7 +196,7 @@ pub fn reconstruct(
         config.gamma_plane = 0.0;
         config.gamma_line = 0.0;
     }
-    let trained = crate::field::train(&views, &config, progress)?;
+    let trained = crate::field::train(&views, &config, cancel, progress)?;
     let mesh = surface(&trained.field, options.surface_alpha);
     Ok(Reconstruction { trained, mesh })
 }

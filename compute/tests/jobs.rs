@@ -107,6 +107,7 @@ fn job(bounds: Option<[[f64; 3]; 2]>) -> ReconstructJob<'static> {
         options: tiny_options(),
         bounds,
         actor: "test",
+        cancel: None,
     }
 }
 
@@ -223,6 +224,29 @@ fn cameras_that_miss_the_bounds_fail_and_store_nothing() {
         ),
         "{err}"
     );
+    assert!(store.version_ids("b").unwrap().is_empty());
+    assert_eq!(store.objects().stats().objects(), before);
+}
+
+#[test]
+fn a_cancel_set_mid_training_stops_the_job_and_stores_nothing() {
+    let (_dir, store) = fixture(2, noise);
+    let before = store.objects().stats().objects();
+    let cancel = std::sync::atomic::AtomicBool::new(false);
+    let mut long = job(Some(BOX));
+    long.options.train.coarse.iterations = 100_000;
+    long.cancel = Some(&cancel);
+    let mut reports = 0;
+    let err = run_reconstruct(&store, &long, &mut |p| {
+        reports += 1;
+        // Set from the progress sink, as a server's cancel would be meanwhile.
+        if p.iteration > 50 {
+            cancel.store(true, std::sync::atomic::Ordering::Relaxed);
+        }
+    })
+    .unwrap_err();
+    assert!(matches!(err, ComputeError::Cancelled), "{err}");
+    assert!(reports < 10, "{reports} reports: it ran on");
     assert!(store.version_ids("b").unwrap().is_empty());
     assert_eq!(store.objects().stats().objects(), before);
 }

@@ -22,6 +22,9 @@ pub enum Error {
         field: String,
         reason: String,
     },
+    /// A report backend (a chat endpoint) failed or answered something unusable.
+    #[error("report backend {backend}: {reason}")]
+    Backend { backend: String, reason: String },
     /// A backend or feature that this build does not have yet.
     #[error("{what} is not built yet: {hint}")]
     NotBuilt { what: String, hint: String },

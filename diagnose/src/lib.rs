@@ -3,9 +3,10 @@
 //!
 //! This slice holds the classical segmenter (`segment`), the measurement of masks
 //! in 3-D (`quantify`), the association of defects over epochs (`track`), the
-//! rating of one measured defect against provisions held as data (`rate`) and
+//! rating of one measured defect against provisions held as data (`rate`),
 //! lifecycle analytics (`analytics`: condition-state Markov chains, growth fits,
-//! the condition index). Every algorithm is a pure function over in-memory types;
+//! the condition index) and contract compliance (`compliance`: deadlines,
+//! deductions, condition floors, handback outlook). Every algorithm is a pure function over in-memory types;
 //! jobs bind them to the store.
 //!
 //! ```
@@ -13,10 +14,15 @@
 //! ```
 
 pub mod analytics;
+pub mod compliance;
 mod error;
+pub mod knowledge;
+pub mod metrics;
 pub mod quantify;
 pub mod raster;
 pub mod rate;
+pub mod report;
+pub mod retrieve;
 pub mod segment;
 pub mod track;
 

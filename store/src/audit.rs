@@ -96,6 +96,15 @@ impl Store {
         Ok(seq)
     }
 
+    /// How many entries the chain holds. Every store write appends one, so a
+    /// changed length says something changed: what derived caches key on.
+    pub fn audit_len(&self) -> Result<u64> {
+        Ok(match self.trees.meta.get(HEAD_KEY)? {
+            Some(head) => decode_head(&head).0 + 1,
+            None => 0,
+        })
+    }
+
     /// Audit entries with `seq >= from`, oldest first, at most `limit`.
     pub fn audit_entries(&self, from: u64, limit: usize) -> Result<Vec<(AuditEntry, ObjectId)>> {
         self.trees

@@ -36,6 +36,10 @@ pub enum StoreError {
     UnknownAsset(String),
     #[error("asset {0:?} already exists")]
     AssetExists(String),
+    #[error("job {0} does not exist")]
+    UnknownJob(String),
+    #[error("job {job} has already ended ({state})")]
+    JobEnded { job: String, state: String },
     #[error("{field}: {reason}")]
     InvalidInput { field: String, reason: String },
     #[error("{what} {name:?} does not resolve to a version of asset {asset:?}")]

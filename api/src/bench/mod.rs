@@ -2,10 +2,14 @@
 //! it was compared with in the same run, as medians and ratios (these machines are
 //! noisy).
 
+mod api;
+mod diagnose;
 mod history;
+mod latency;
 mod reconstruct;
 mod store;
 
+use std::path::Path;
 use std::time::Duration;
 
 use crate::cli::BenchCommand;
@@ -39,7 +43,38 @@ pub fn run(cmd: &BenchCommand, out: Output) -> anyhow::Result<()> {
                 .collect::<Result<Vec<_>, _>>()?;
             reconstruct::run(*quick, dir.as_deref(), &scenes, views, &methods, out)
         }
+        BenchCommand::Diagnose { cases } => diagnose::run(cases.as_deref(), out),
+        BenchCommand::Api {
+            seconds,
+            clients,
+            connections,
+            years,
+            tracks,
+            dir,
+        } => {
+            let load = api::ApiLoad {
+                seconds: *seconds,
+                clients: *clients,
+                connections: *connections,
+                years: *years,
+                tracks: *tracks,
+            };
+            api::run(load, dir.as_deref(), out)
+        }
     }
+}
+
+/// A scratch folder under `dir` (made if missing), else under the system's
+/// temporary folder; removed when dropped.
+pub(crate) fn scratch_dir(prefix: &str, dir: Option<&Path>) -> std::io::Result<tempfile::TempDir> {
+    let parent = match dir {
+        Some(d) => {
+            std::fs::create_dir_all(d)?;
+            d.to_path_buf()
+        }
+        None => std::env::temp_dir(),
+    };
+    tempfile::Builder::new().prefix(prefix).tempdir_in(parent)
 }
 
 /// The `q`-quantile (0..=1) of `samples`, in milliseconds; nearest-rank.

@@ -1,13 +1,18 @@
 //! `twinvault demo`: builds the demo history, prints what an auditor would ask of
-//! it, and writes an HTML report and the Parquet history tables beside the store.
+//! it, and writes an HTML report, the Parquet history tables and the compliance
+//! report under the demo concession beside the store.
 
 use std::fmt::Write as _;
 use std::path::Path;
 
 use twinvault_store::Store;
 
-use crate::demo::{DemoSummary, build, clear_previous};
+use super::report::{ComplianceRequest, create_concession, write_compliance};
+use crate::demo::{ASSET, DemoSummary, build, clear_previous};
 use crate::output::Output;
+
+/// The demo's contract: deadlines, deductions, floors and handback as data.
+const CONCESSION: &str = include_str!("../demo_concession.json");
 
 pub(crate) fn run(dir: &Path, out: Output) -> anyhow::Result<()> {
     clear_previous(dir)?;
@@ -17,13 +22,35 @@ pub(crate) fn run(dir: &Path, out: Output) -> anyhow::Result<()> {
     let tables = store.export_parquet(&dir.join("parquet"))?;
     let report = dir.join("demo-report.html");
     std::fs::write(&report, html(&summary))?;
+    let concession_file = dir.join("concession.json");
+    std::fs::write(&concession_file, CONCESSION)?;
+    let concession = create_concession(&store, &concession_file, "authority")?;
+    let id = concession.split('@').next().unwrap_or_default();
+    store.set_asset_concession(ASSET, id, "authority")?;
+    let request = ComplianceRequest {
+        asset: ASSET,
+        ..Default::default()
+    };
+    let (compliance, written) = write_compliance(&store, &request, &dir.join("compliance"))?;
     let value = serde_json::json!({
         "summary": summary,
         "store": store_dir,
         "report": report,
         "parquet": tables,
+        "concession": concession,
+        "compliance": written,
+        "total_deduction": compliance.total_deduction,
     });
-    out.emit(&value, |_| text(&summary, &store_dir, &report))?;
+    out.emit(&value, |_| {
+        format!(
+            "{}concession {concession}: deductions {:.2} {}, {} floor breaches\ncompliance report: {}\n",
+            text(&summary, &store_dir, &report),
+            compliance.total_deduction,
+            compliance.currency,
+            compliance.floor_breaches,
+            written.html.display()
+        )
+    })?;
     anyhow::ensure!(summary.fsck_clean, "fsck of the demo store found problems");
     Ok(())
 }

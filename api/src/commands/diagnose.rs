@@ -1,10 +1,14 @@
 //! `twinvault segment` (masks for a folder of images) and `twinvault report
-//! diagnosis --case` (one measured defect rated against the provision table).
+//! diagnosis --case` (one measured defect rated against the provision table), and
+//! `report compliance`, which `report` hands on.
 
 use anyhow::Context;
 use twinvault_diagnose::rate::{Case, rate};
 use twinvault_diagnose::segment::{Backend, segment_dir, segmenter};
 
+use twinvault_store::Store;
+
+use super::report::{ComplianceRequest, compliance};
 use crate::cli::{ReportCommand, SegmentArgs};
 use crate::output::Output;
 use crate::progress::progress_bar;
@@ -31,7 +35,12 @@ pub(crate) fn segment(args: &SegmentArgs, out: Output) -> anyhow::Result<()> {
     )
 }
 
-pub(crate) fn report(cmd: &ReportCommand, _out: Output) -> anyhow::Result<()> {
+/// `open` opens the store, for the reports that read it.
+pub(crate) fn report(
+    cmd: &ReportCommand,
+    open: impl FnOnce() -> anyhow::Result<Store>,
+    out: Output,
+) -> anyhow::Result<()> {
     match cmd {
         ReportCommand::Diagnosis { case } => {
             let name = case.display().to_string();
@@ -41,6 +50,21 @@ pub(crate) fn report(cmd: &ReportCommand, _out: Output) -> anyhow::Result<()> {
             // Always JSON: scripts and the verifier read it.
             println!("{}", serde_json::to_string_pretty(&rating)?);
             Ok(())
+        }
+        ReportCommand::Compliance {
+            asset,
+            from,
+            to,
+            concession,
+            out: dir,
+        } => {
+            let req = ComplianceRequest {
+                asset,
+                concession: concession.as_deref(),
+                from: from.as_deref(),
+                to: to.as_deref(),
+            };
+            compliance(&open()?, &req, dir, out)
         }
     }
 }

@@ -7,6 +7,7 @@ mod history;
 mod ingest;
 mod maintenance;
 mod reconstruct;
+pub(crate) mod report;
 mod serve;
 mod synth;
 
@@ -47,7 +48,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Key(cmd) => maintenance::key(&open(&cli)?, cmd, &cli.actor, out),
         Command::Sign(args) => maintenance::sign(&open(&cli)?, args, out),
         Command::Segment(args) => diagnose::segment(args, out),
-        Command::Report(cmd) => diagnose::report(cmd, out),
+        Command::Report(cmd) => diagnose::report(cmd, || open(&cli), out),
         Command::Bench(cmd) => crate::bench::run(cmd, out),
         Command::Serve(args) => serve::serve(open(&cli)?, args, out),
         Command::Token(cmd) => serve::token(&open(&cli)?, cmd, &cli.actor, out),

@@ -10,7 +10,7 @@ use twinvault_compute::inputs::{camera, encode_png};
 use twinvault_compute::jobs::{
     JobReport, ReconstructJob, depth_png_mm, render_version, run_reconstruct,
 };
-use twinvault_compute::reconstruct::ReconstructOptions;
+use twinvault_compute::reconstruct::{ReconstructOptions, parse_bounds};
 use twinvault_ingest::cameras::CameraFrame;
 use twinvault_store::Store;
 
@@ -29,38 +29,21 @@ fn options(args: &ReconstructArgs) -> anyhow::Result<ReconstructOptions> {
     if let Some(seed) = args.seed {
         o.train.seed = seed;
     }
-    let f = args.iterations_scale;
-    if !(f.is_finite() && f > 0.0) {
-        anyhow::bail!("--iterations-scale: {f} is not a positive number");
-    }
-    for stage in [&mut o.train.coarse, &mut o.train.fine] {
-        // A scaled stage keeps at least one iteration.
-        stage.iterations = ((stage.iterations as f64 * f).round() as usize).max(1);
-        if let Some(rays) = args.rays_per_batch {
-            anyhow::ensure!(rays > 0, "--rays-per-batch: must be at least 1");
-            stage.rays_per_batch = rays;
-        }
+    o.scale_iterations(args.iterations_scale)
+        .map_err(|e| anyhow::anyhow!("--iterations-scale: {e}"))?;
+    if let Some(rays) = args.rays_per_batch {
+        o.set_rays_per_batch(rays)
+            .map_err(|e| anyhow::anyhow!("--rays-per-batch: {e}"))?;
     }
     Ok(o)
 }
 
 fn bounds(args: &ReconstructArgs) -> anyhow::Result<Option<[[f64; 3]; 2]>> {
-    let Some(v) = &args.bounds else {
-        return Ok(None);
-    };
-    let &[x0, y0, z0, x1, y1, z1] = v.as_slice() else {
-        anyhow::bail!(
-            "--bounds: {} values given, 6 expected (x0,y0,z0,x1,y1,z1)",
-            v.len()
-        );
-    };
-    let b = [[x0, y0, z0], [x1, y1, z1]];
-    if (0..3).any(|k| !(b[0][k].is_finite() && b[1][k].is_finite() && b[1][k] > b[0][k])) {
-        anyhow::bail!(
-            "--bounds: {v:?} is not x0,y0,z0,x1,y1,z1 with each minimum below its maximum"
-        );
-    }
-    Ok(Some(b))
+    args.bounds
+        .as_deref()
+        .map(parse_bounds)
+        .transpose()
+        .map_err(|e| anyhow::anyhow!("--bounds: {e}"))
 }
 
 pub(crate) fn reconstruct(
@@ -76,6 +59,7 @@ pub(crate) fn reconstruct(
         options: options(args)?,
         bounds: bounds(args)?,
         actor,
+        cancel: None,
     };
     let bar = progress_bar(0, "loading the epoch");
     let report = run_reconstruct(store, &job, &mut |p| {

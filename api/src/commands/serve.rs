@@ -104,5 +104,9 @@ pub(crate) fn concession(
                 |_| format!("asset {asset} is now under concession {concession}"),
             )
         }
+        ConcessionCommand::Create { file } => {
+            super::report::concession_create(store, file, actor, out)
+        }
+        ConcessionCommand::List => super::report::concession_list(store, out),
     }
 }

@@ -19,6 +19,8 @@ pub enum Action {
     Approve,
     /// Upload and record inspection epochs (the concessionaire's).
     WriteEpochs,
+    /// Submit and cancel compute jobs (the concessionaire's).
+    RunJobs,
 }
 
 /// The role matrix: authority reads and approves, the concessionaire writes epochs
@@ -27,7 +29,7 @@ pub fn allowed(role: Role, action: Action) -> bool {
     match action {
         Action::Read => true,
         Action::CreateAsset | Action::Approve => role == Role::Authority,
-        Action::WriteEpochs => role == Role::Concessionaire,
+        Action::WriteEpochs | Action::RunJobs => role == Role::Concessionaire,
     }
 }
 

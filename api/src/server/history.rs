@@ -1,19 +1,23 @@
-//! The History service: log (paginated), as-of, diff and a defect track's history
-//! over the caller's assets, and tagging a version (the authority's approval).
+//! The History service: log (paginated), as-of, diff, a defect track's history
+//! and trends (paginated) over the caller's assets, and tagging a version (the
+//! authority's approval).
 
 use tonic::{Request, Response, Status};
 use twinvault_schema::ObjectId;
 use twinvault_schema::api::history_server::History;
 use twinvault_schema::api::{
     AsOfRequest, DefectChange, DiffRequest, DiffResponse, LogRequest, LogResponse,
-    TagVersionRequest, TagVersionResponse, TrackHistoryRequest, TrackHistoryResponse, VersionInfo,
+    TagVersionRequest, TagVersionResponse, TrackHistoryRequest, TrackHistoryResponse, Trend,
+    TrendsRequest, TrendsResponse, VersionInfo,
 };
+use twinvault_schema::record::DefectClass;
 use twinvault_store::RefKind;
 
 use super::Shared;
 use super::auth::{Action, Caller};
 use super::page;
 use super::status::{blocking, from_store, invalid, required};
+use super::trends::DateRange;
 
 #[derive(Debug, Clone)]
 pub struct HistoryService(pub(crate) Shared);
@@ -35,6 +39,19 @@ fn log_cursor(token: &str) -> Result<Option<(String, usize)>, Status> {
     Ok(Some((head.to_string(), offset)))
 }
 
+/// A trends cursor: the (class, component) of the last group sent.
+fn trends_cursor(token: &str) -> Result<Option<(String, i32)>, Status> {
+    let Some(cursor) = page::decode(token)? else {
+        return Ok(None);
+    };
+    let bad = || invalid("page_token", "not a trends token of this API");
+    let (class, component) = cursor.split_once(':').ok_or_else(bad)?;
+    Ok(Some((
+        component.to_string(),
+        class.parse().map_err(|_| bad())?,
+    )))
+}
+
 #[tonic::async_trait]
 impl History for HistoryService {
     async fn log(&self, request: Request<LogRequest>) -> Result<Response<LogResponse>, Status> {
@@ -43,40 +60,38 @@ impl History for HistoryService {
         required("asset", &req.asset)?;
         let size = page::size(req.page_size);
         let cursor = log_cursor(&req.page_token)?;
-        let store = self.0.store.clone();
-        blocking(move || {
-            caller.asset(&store, &req.asset, Action::Read)?;
-            let (head, offset) = match cursor {
-                Some(c) => c,
-                None => {
-                    let head = store.resolve(&req.asset, or_main(&req.rev));
-                    (head.map_err(from_store)?.to_hex(), 0)
-                }
-            };
-            let log = store
-                .log(&req.asset, &head, offset + size + 1)
-                .map_err(from_store)?;
-            let more = log.len() > offset + size;
-            let versions = log
-                .into_iter()
-                .skip(offset)
-                .take(size)
-                .map(|(id, version)| VersionInfo {
-                    id: id.to_hex(),
-                    version: Some(version),
-                })
-                .collect();
-            let next_page_token = if more {
-                page::encode(&format!("{head}.{}", offset + size))
-            } else {
-                String::new()
-            };
-            Ok(Response::new(LogResponse {
-                versions,
-                next_page_token,
-            }))
-        })
-        .await
+        let store = &self.0.store;
+        // Index reads, in place (see `status::blocking`).
+        caller.asset(store, &req.asset, Action::Read)?;
+        let (head, offset) = match cursor {
+            Some(c) => c,
+            None => {
+                let head = store.resolve(&req.asset, or_main(&req.rev));
+                (head.map_err(from_store)?.to_hex(), 0)
+            }
+        };
+        let log = store
+            .log(&req.asset, &head, offset + size + 1)
+            .map_err(from_store)?;
+        let more = log.len() > offset + size;
+        let versions = log
+            .into_iter()
+            .skip(offset)
+            .take(size)
+            .map(|(id, version)| VersionInfo {
+                id: id.to_hex(),
+                version: Some(version),
+            })
+            .collect();
+        let next_page_token = if more {
+            page::encode(&format!("{head}.{}", offset + size))
+        } else {
+            String::new()
+        };
+        Ok(Response::new(LogResponse {
+            versions,
+            next_page_token,
+        }))
     }
 
     async fn as_of(&self, request: Request<AsOfRequest>) -> Result<Response<VersionInfo>, Status> {
@@ -85,24 +100,22 @@ impl History for HistoryService {
         required("asset", &req.asset)?;
         let time = twinvault_schema::time::parse_instant(required("time", &req.time)?)
             .map_err(|e| invalid("time", e))?;
-        let store = self.0.store.clone();
-        blocking(move || {
-            caller.asset(&store, &req.asset, Action::Read)?;
-            let (id, version) = store
-                .as_of(&req.asset, time)
-                .map_err(from_store)?
-                .ok_or_else(|| {
-                    Status::not_found(format!(
-                        "time: asset {:?} has no version at or before {}",
-                        req.asset, req.time
-                    ))
-                })?;
-            Ok(Response::new(VersionInfo {
-                id: id.to_hex(),
-                version: Some(version),
-            }))
-        })
-        .await
+        let store = &self.0.store;
+        // Index reads, in place (see `status::blocking`).
+        caller.asset(store, &req.asset, Action::Read)?;
+        let (id, version) = store
+            .as_of(&req.asset, time)
+            .map_err(from_store)?
+            .ok_or_else(|| {
+                Status::not_found(format!(
+                    "time: asset {:?} has no version at or before {}",
+                    req.asset, req.time
+                ))
+            })?;
+        Ok(Response::new(VersionInfo {
+            id: id.to_hex(),
+            version: Some(version),
+        }))
     }
 
     async fn diff(&self, request: Request<DiffRequest>) -> Result<Response<DiffResponse>, Status> {
@@ -149,18 +162,16 @@ impl History for HistoryService {
         let caller = Caller::of(&request)?;
         let req = request.into_inner();
         required("asset", &req.asset)?;
-        let store = self.0.store.clone();
-        blocking(move || {
-            caller.asset(&store, &req.asset, Action::Read)?;
-            let (track, measurements) = store
-                .track_history(&req.asset, req.track_id)
-                .map_err(from_store)?;
-            Ok(Response::new(TrackHistoryResponse {
-                track: Some(track),
-                measurements,
-            }))
-        })
-        .await
+        let store = &self.0.store;
+        // Index reads, in place (see `status::blocking`).
+        caller.asset(store, &req.asset, Action::Read)?;
+        let (track, measurements) = store
+            .track_history(&req.asset, req.track_id)
+            .map_err(from_store)?;
+        Ok(Response::new(TrackHistoryResponse {
+            track: Some(track),
+            measurements,
+        }))
     }
 
     async fn tag_version(
@@ -193,5 +204,64 @@ impl History for HistoryService {
             }))
         })
         .await
+    }
+
+    async fn trends(
+        &self,
+        request: Request<TrendsRequest>,
+    ) -> Result<Response<TrendsResponse>, Status> {
+        let caller = Caller::of(&request)?;
+        let req = request.into_inner();
+        required("asset", &req.asset)?;
+        for (field, date) in [("from", &req.from), ("to", &req.to)] {
+            if !date.is_empty() {
+                twinvault_schema::time::parse_date(date).map_err(|e| invalid(field, e))?;
+            }
+        }
+        let class = DefectClass::try_from(req.class)
+            .map_err(|_| invalid("class", format!("{}: not a defect class", req.class)))?;
+        let size = page::size(req.page_size);
+        let after = trends_cursor(&req.page_token)?;
+        // Index reads, in place (see `status::blocking`); a cache miss is not.
+        let store = &self.0.store;
+        caller.asset(store, &req.asset, Action::Read)?;
+        let range = DateRange {
+            from: req.from,
+            to: req.to,
+        };
+        let generation = store.audit_len().map_err(from_store)?;
+        let all = match self.0.trends.get(&req.asset, &range, generation) {
+            Some(all) => all,
+            None => {
+                let (shared, asset) = (self.0.clone(), req.asset.clone());
+                blocking(move || {
+                    let (trends, store) = (&shared.trends, &shared.store);
+                    trends
+                        .compute(store, &asset, &range, generation)
+                        .map_err(from_store)
+                })
+                .await?
+            }
+        };
+        let after = after.as_ref().map(|(c, k)| (c.as_str(), *k));
+        let mut trends: Vec<Trend> = all
+            .iter()
+            .filter(|t| req.component.is_empty() || t.component_id == req.component)
+            .filter(|t| class == DefectClass::Unspecified || t.class == req.class)
+            .filter(|t| after.is_none_or(|a| (t.component_id.as_str(), t.class) > a))
+            .take(size + 1)
+            .cloned()
+            .collect();
+        let next_page_token = if trends.len() > size {
+            trends.truncate(size);
+            let last = &trends[size - 1];
+            page::encode(&format!("{}:{}", last.class, last.component_id))
+        } else {
+            String::new()
+        };
+        Ok(Response::new(TrendsResponse {
+            trends,
+            next_page_token,
+        }))
     }
 }

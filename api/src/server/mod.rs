@@ -6,21 +6,26 @@ pub mod auth;
 mod concessions;
 mod epochs;
 mod history;
+mod jobs;
 mod page;
+mod runner;
 mod staging;
 mod status;
 pub mod tls;
+mod trends;
 
 use std::net::SocketAddr;
+use std::sync::Arc;
 
 use tokio::net::TcpListener;
 use tokio::sync::oneshot;
-use tokio_stream::wrappers::TcpListenerStream;
+use tonic::transport::server::TcpIncoming;
 use tonic::transport::{Identity, Server};
 use twinvault_schema::api::assets_server::AssetsServer;
 use twinvault_schema::api::concessions_server::ConcessionsServer;
 use twinvault_schema::api::epochs_server::EpochsServer;
 use twinvault_schema::api::history_server::HistoryServer;
+use twinvault_schema::api::jobs_server::JobsServer;
 use twinvault_store::Store;
 
 pub use staging::{MAX_CHUNK, MAX_FILE};
@@ -30,14 +35,17 @@ pub use staging::{MAX_CHUNK, MAX_FILE};
 pub(crate) struct Shared {
     store: Store,
     uploads: staging::Active,
+    jobs: Arc<runner::Runner>,
+    trends: Arc<trends::TrendsCache>,
 }
 
 /// The twinvault services' full names, as health checks and reflection list them.
-pub const SERVICES: [&str; 4] = [
+pub const SERVICES: [&str; 5] = [
     "twinvault.api.v1.Assets",
     "twinvault.api.v1.History",
     "twinvault.api.v1.Concessions",
     "twinvault.api.v1.Epochs",
+    "twinvault.api.v1.Jobs",
 ];
 
 /// A server running in the background until [`Running::shutdown`] or drop.
@@ -82,9 +90,15 @@ pub async fn start(
 ) -> anyhow::Result<Running> {
     let listener = TcpListener::bind(addr).await?;
     let addr = listener.local_addr()?;
+    let abandoned = store.abandon_unfinished_jobs("server")?;
+    if abandoned > 0 {
+        tracing::warn!("{abandoned} jobs of an earlier server never ended; marked failed");
+    }
     let shared = Shared {
         store: store.clone(),
         uploads: staging::Active::default(),
+        jobs: runner::Runner::new(store.clone()),
+        trends: Arc::default(),
     };
     let auth = auth::Authenticate { store };
     let (health_reporter, health) = tonic_health::server::health_reporter();
@@ -122,11 +136,16 @@ pub async fn start(
             auth.clone(),
         ))
         .add_service(EpochsServer::with_interceptor(
-            epochs::EpochsService(shared),
+            epochs::EpochsService(shared.clone()),
+            auth.clone(),
+        ))
+        .add_service(JobsServer::with_interceptor(
+            jobs::JobsService(shared),
             auth,
         ));
     let (stop, stopped) = oneshot::channel::<()>();
-    let incoming = TcpListenerStream::new(listener);
+    // Without NODELAY small responses wait on delayed ACKs: ~40 ms tails.
+    let incoming = TcpIncoming::from(listener).with_nodelay(Some(true));
     let task = tokio::spawn(router.serve_with_incoming_shutdown(incoming, async {
         let _ = stopped.await;
     }));

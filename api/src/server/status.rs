@@ -7,7 +7,10 @@ use twinvault_store::StoreError;
 /// Maps a store error to the status a client should act on.
 pub(crate) fn from_store(e: StoreError) -> Status {
     let code = match &e {
-        StoreError::UnknownAsset(_) | StoreError::UnknownRev { .. } => Code::NotFound,
+        StoreError::UnknownAsset(_) | StoreError::UnknownRev { .. } | StoreError::UnknownJob(_) => {
+            Code::NotFound
+        }
+        StoreError::JobEnded { .. } => Code::FailedPrecondition,
         StoreError::InvalidInput { .. } | StoreError::Schema(_) => Code::InvalidArgument,
         StoreError::AssetExists(_) | StoreError::TagExists { .. } => Code::AlreadyExists,
         StoreError::StaleRef { .. } => Code::Aborted,
@@ -35,7 +38,10 @@ pub(crate) fn required<'a>(field: &str, value: &'a str) -> Result<&'a str, Statu
     }
 }
 
-/// Runs blocking store work off the async workers.
+/// Runs blocking store work off the async workers: writes (they flush), object
+/// reads and long computations. Index reads that sled answers from its page
+/// cache in microseconds run in place instead, since the hop to the blocking
+/// pool costs more than the read (`bench api`: ~8 k → ~14 k requests/s).
 pub(crate) async fn blocking<T, F>(f: F) -> Result<T, Status>
 where
     F: FnOnce() -> Result<T, Status> + Send + 'static,

@@ -2,6 +2,8 @@
 //! and a real server on 127.0.0.1:0, for the `server_*` tests.
 #![allow(dead_code)]
 
+pub mod jobs;
+pub mod matrix;
 pub mod upload;
 
 use std::collections::BTreeMap;

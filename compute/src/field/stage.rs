@@ -2,6 +2,8 @@
 //! sampling distribution, rendered and back-propagated on every thread, the
 //! regularisers added, and a sparse Adam step.
 
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -13,7 +15,7 @@ use super::occupancy::Occupancy;
 use super::priors::{GeometryPriors, add_line_loss, add_plane_loss};
 use super::regularize::add_total_variation;
 use super::render::{RayGradient, RayScratch, backward_ray, render_ray};
-use super::train::{StageConfig, TrainConfig, TrainProgress, TrainView, settings_for};
+use super::train::{StageConfig, TrainConfig, TrainError, TrainProgress, TrainView, settings_for};
 use crate::freq::RaySampler;
 
 pub(super) struct Stage<'a> {
@@ -23,6 +25,8 @@ pub(super) struct Stage<'a> {
     pub config: &'a TrainConfig,
     /// (global pixel, stereo distance) of every matched pixel.
     pub depth_rays: &'a [(usize, f32)],
+    /// Set by another thread to stop training before its next iteration.
+    pub cancel: Option<&'a AtomicBool>,
 }
 
 impl Stage<'_> {
@@ -36,7 +40,7 @@ impl Stage<'_> {
         fine: Option<(&Occupancy, &GeometryPriors)>,
         rng: &mut ChaCha8Rng,
         progress: &mut dyn FnMut(TrainProgress),
-    ) -> f32 {
+    ) -> Result<f32, TrainError> {
         let settings = settings_for(field, self.config);
         let threads = rayon::current_num_threads().max(1);
         let cells = background.width * background.height;
@@ -52,6 +56,9 @@ impl Stage<'_> {
         let mut mse = 0.0;
         let sparsity = self.config.gamma_sparse;
         for it in 0..stage.iterations {
+            if self.cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+                return Err(TrainError::Cancelled);
+            }
             // Draws happen on one thread so the batch is the same for any thread count.
             let mut batch: Vec<(usize, f32, Option<f32>)> = (0..stage.rays_per_batch)
                 .map(|_| (self.sampler.sample(rng), rng.gen_range(0.0..1.0), None))
@@ -140,7 +147,7 @@ impl Stage<'_> {
                 });
             }
         }
-        mse
+        Ok(mse)
     }
 
     /// (view, pixel within the view) of a global pixel index.

@@ -198,7 +198,7 @@ fn training_grows_density_where_the_views_agree_on_a_surface() {
         ..config.fine
     };
     let mut last = None;
-    let trained = train(&views, &config, &mut |p| last = Some(p)).unwrap();
+    let trained = train(&views, &config, None, &mut |p| last = Some(p)).unwrap();
     assert!(trained.final_mse < 5e-3, "mse {}", trained.final_mse);
     let p = last.unwrap();
     assert_eq!((p.stage, p.iteration), ("fine", 100));

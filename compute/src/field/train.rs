@@ -2,6 +2,8 @@
 //! γ_plane·L_plane, γ_line·L_line and γ_sparse·‖σ‖₁, coarse to fine, rays drawn
 //! from the equation-4 distribution, both cores through rayon.
 
+use std::sync::atomic::AtomicBool;
+
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -152,12 +154,16 @@ pub enum TrainError {
     NoRayHitsBounds,
     #[error("training diverged: the field holds non-finite values")]
     NonFinite,
+    #[error("training was cancelled")]
+    Cancelled,
 }
 
-/// Trains a field on `views`, coarse then fine.
+/// Trains a field on `views`, coarse then fine; `cancel`, once set, stops it
+/// before the next iteration with [`TrainError::Cancelled`].
 pub fn train(
     views: &[TrainView],
     config: &TrainConfig,
+    cancel: Option<&AtomicBool>,
     progress: &mut dyn FnMut(TrainProgress),
 ) -> Result<TrainedField, TrainError> {
     check_inputs(views, config)?;
@@ -192,6 +198,7 @@ pub fn train(
         offsets: &offsets,
         config,
         depth_rays: &depth_rays,
+        cancel,
     };
     let coarse_settings = settings_for(&field, config);
     if !any_ray_hits(views, &field, &coarse_settings) {
@@ -205,7 +212,7 @@ pub fn train(
         None,
         &mut rng,
         progress,
-    );
+    )?;
 
     let has_stereo = views.iter().any(|v| !v.depth_prior.is_empty());
     let priors = if !(config.gamma_plane > 0.0 || config.gamma_line > 0.0) {
@@ -231,7 +238,7 @@ pub fn train(
         Some((&occupancy, &priors)),
         &mut rng,
         progress,
-    );
+    )?;
     if fine
         .grid
         .data

@@ -3,6 +3,7 @@
 //! (tiles), the job that made it and its metrics. Same inputs and options,
 //! same version hash.
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use serde::Serialize;
@@ -13,7 +14,7 @@ use twinvault_store::{NewVersion, RefKind, Store};
 
 use super::epoch::{load_epoch, reference_bounds};
 use super::stored::{BRICK_SIZE, write_field};
-use crate::field::{TrainProgress, TrainedField};
+use crate::field::{TrainError, TrainProgress, TrainedField};
 use crate::metrics::psnr;
 use crate::reconstruct::{InputView, ReconstructOptions, reconstruct, render_view};
 use crate::{CODE_VERSION, ComputeError, Result};
@@ -40,6 +41,9 @@ pub struct ReconstructJob<'a> {
     /// The box to reconstruct; else the reference geometry's, grown a little.
     pub bounds: Option<[[f64; 3]; 2]>,
     pub actor: &'a str,
+    /// Set by another thread to stop the job; checked between its stages and
+    /// between training iterations, and nothing is stored once it is seen.
+    pub cancel: Option<&'a AtomicBool>,
 }
 
 /// A stored metric, as reports print it.
@@ -86,15 +90,23 @@ pub fn run_reconstruct(
     let mut options = job.options.clone();
     options.train.bounds = bounds;
     let start = Instant::now();
+    check_cancel(job)?;
     let recon =
-        reconstruct(&epoch.views, &options, progress).map_err(|source| ComputeError::Train {
-            asset: job.asset.to_string(),
-            epoch: job.epoch.to_string(),
-            source,
-        })?;
+        reconstruct(&epoch.views, &options, job.cancel, progress).map_err(
+            |source| match source {
+                TrainError::Cancelled => ComputeError::Cancelled,
+                source => ComputeError::Train {
+                    asset: job.asset.to_string(),
+                    epoch: job.epoch.to_string(),
+                    source,
+                },
+            },
+        )?;
     check_finite(&recon.trained, &recon.mesh, job.epoch)?;
     let psnr_db = training_psnr(&recon.trained, &epoch.views);
     let seconds = start.elapsed().as_secs_f64();
+    // The last point where stopping leaves nothing behind.
+    check_cancel(job)?;
 
     let t = &recon.trained;
     let mesh = &recon.mesh;
@@ -194,6 +206,13 @@ pub fn run_reconstruct(
             .collect(),
         seconds,
     })
+}
+
+fn check_cancel(job: &ReconstructJob<'_>) -> Result<()> {
+    match job.cancel {
+        Some(c) if c.load(Ordering::Relaxed) => Err(ComputeError::Cancelled),
+        _ => Ok(()),
+    }
 }
 
 /// Every option, by name, sorted: what replaying the job needs.

@@ -128,6 +128,21 @@ impl Default for SynthConfig {
 }
 
 impl SynthConfig {
+    /// The bridge's first epoch, 3 route views of 64×48 and a coarse point
+    /// lattice: small enough to reconstruct in a debug-build test.
+    pub fn tiny_bridge() -> Self {
+        Self {
+            scene: Scene::Bridge,
+            views: 3,
+            closeups: 0,
+            epochs: vec![0],
+            width: 64,
+            height: 48,
+            point_spacing: 0.2,
+            ..Self::default()
+        }
+    }
+
     /// Refuses a configuration that cannot make a dataset, naming the field.
     pub fn validate(&self) -> Result<()> {
         let bad = |field: &str, reason: String| {

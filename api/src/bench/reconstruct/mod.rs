@@ -162,7 +162,7 @@ fn measure(
         options.train.fine.iterations /= 4;
     }
     let start = Instant::now();
-    let recon = reconstruct(&train, &options, &mut |p| {
+    let recon = reconstruct(&train, &options, None, &mut |p| {
         if p.iteration % 100 == 1 || p.iteration == p.iterations {
             eprintln!(
                 "  {} {}/{} mse {:.5}",

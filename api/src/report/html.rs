@@ -1,0 +1,287 @@
+//! report.html: one self-contained page (inline SVG, no script) of a compliance report.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+
+use twinvault_diagnose::compliance::ComplianceReport;
+
+use super::svg::{Chart, Series, day, escape};
+
+fn dated(points: &[(String, f64)]) -> Vec<(f64, f64)> {
+    points
+        .iter()
+        .filter_map(|(d, v)| Some((day(d)?, *v)))
+        .collect()
+}
+
+/// One solid, marked series per key.
+fn observed(by: BTreeMap<&str, Vec<(String, f64)>>) -> Vec<Series> {
+    by.into_iter()
+        .map(|(name, pts)| Series {
+            name: name.into(),
+            points: dated(&pts),
+            dashed: false,
+            markers: true,
+        })
+        .collect()
+}
+
+/// Per component, one series of `value` over the trend points.
+fn trend_chart(
+    r: &ComplianceReport,
+    title: &str,
+    unit: &str,
+    value: fn(&twinvault_diagnose::compliance::TrendPoint) -> f64,
+) -> String {
+    let mut by: BTreeMap<&str, Vec<(String, f64)>> = BTreeMap::new();
+    for t in &r.trends {
+        by.entry(&t.component)
+            .or_default()
+            .push((t.date.clone(), value(t)));
+    }
+    Chart {
+        title: title.into(),
+        y_label: unit.into(),
+        series: observed(by),
+        ..Default::default()
+    }
+    .render()
+}
+
+fn growth_chart(r: &ComplianceReport, quantity: &str, title: &str, unit: &str) -> Option<String> {
+    let curves: Vec<_> = r.growth.iter().filter(|g| g.quantity == quantity).collect();
+    if curves.is_empty() {
+        return None;
+    }
+    let mut series = Vec::new();
+    for g in curves {
+        let name = format!("#{} {}", g.track_id, g.class);
+        series.push(Series {
+            name: name.clone(),
+            points: dated(&g.points),
+            dashed: false,
+            markers: true,
+        });
+        if !g.fitted.is_empty() {
+            let model = g
+                .model
+                .map_or("fit".into(), |m| format!("{m:?}").to_lowercase());
+            series.push(Series {
+                name: format!("{name} ({model})"),
+                points: dated(&g.fitted),
+                dashed: true,
+                markers: false,
+            });
+        }
+    }
+    Some(
+        Chart {
+            title: title.into(),
+            y_label: unit.into(),
+            series,
+            ..Default::default()
+        }
+        .render(),
+    )
+}
+
+fn condition_chart(r: &ComplianceReport) -> String {
+    let mut by: BTreeMap<&str, Vec<(String, f64)>> = BTreeMap::new();
+    let mut limits = BTreeMap::new();
+    for p in &r.condition {
+        by.entry(&p.scope)
+            .or_default()
+            .push((p.date.clone(), p.index));
+        if let Some(f) = p.floor {
+            limits.insert(p.scope.clone(), f);
+        }
+    }
+    Chart {
+        title: "Condition index over time, against its floors".into(),
+        y_label: "index (0–100)".into(),
+        series: observed(by),
+        limits: limits
+            .into_iter()
+            .map(|(scope, f)| (f, format!("floor {scope} {f}")))
+            .collect(),
+        markers: Vec::new(),
+    }
+    .render()
+}
+
+fn outlook_chart(r: &ComplianceReport) -> String {
+    let h = &r.handback;
+    let observed: Vec<(String, f64)> = r
+        .condition
+        .iter()
+        .filter(|p| p.scope == "asset")
+        .map(|p| (p.date.clone(), p.index))
+        .collect();
+    let projected: Vec<(String, f64)> = h
+        .projection
+        .iter()
+        .map(|p| (p.date.clone(), p.index))
+        .collect();
+    Chart {
+        title: "Handback outlook: asset condition index projected".into(),
+        y_label: "index (0–100)".into(),
+        series: vec![
+            Series {
+                name: "observed".into(),
+                points: dated(&observed),
+                dashed: false,
+                markers: true,
+            },
+            Series {
+                name: "projected".into(),
+                points: dated(&projected),
+                dashed: true,
+                markers: false,
+            },
+        ],
+        limits: h
+            .checks
+            .iter()
+            .map(|c| (c.threshold, format!("{} ≥ {}", c.test, c.threshold)))
+            .collect(),
+        markers: day(&h.handback_date)
+            .map(|d| (d, "handback".to_string()))
+            .into_iter()
+            .collect(),
+    }
+    .render()
+}
+
+fn opt(v: &Option<String>) -> &str {
+    v.as_deref().unwrap_or("—")
+}
+
+fn defects_table(r: &ComplianceReport) -> String {
+    let mut t = String::from(
+        "<table><tr><th>track</th><th>category</th><th>component</th><th>detected</th><th>worst CS</th>\
+         <th>deadline</th><th>rectified</th><th>status</th><th>days overdue</th><th>deduction</th></tr>",
+    );
+    for d in &r.defects {
+        let _ = write!(
+            t,
+            "<tr class='{}'><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>CS{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{:.2} {}</td></tr>",
+            escape(&format!("{:?}", d.status).to_lowercase()),
+            d.track_id,
+            escape(&d.category),
+            escape(&d.component),
+            d.detected,
+            d.worst_condition_state,
+            opt(&d.deadline),
+            opt(&d.rectified_on),
+            d.status.as_str(),
+            d.days_overdue,
+            d.deduction,
+            escape(&r.currency)
+        );
+    }
+    t.push_str("</table>");
+    t
+}
+
+fn handback_table(r: &ComplianceReport) -> String {
+    let mut t = String::from(
+        "<table><tr><th>requirement</th><th>test</th><th>date</th><th>threshold</th><th>projected</th><th>met</th></tr>",
+    );
+    for c in &r.handback.checks {
+        let _ = write!(
+            t,
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            escape(&c.description),
+            escape(&c.test),
+            c.date,
+            c.threshold,
+            c.projected_index.map_or("—".into(), |i| format!("{i:.1}")),
+            match c.met {
+                Some(true) => "yes",
+                Some(false) => "no",
+                None => "—",
+            }
+        );
+    }
+    t.push_str("</table>");
+    t
+}
+
+/// The whole page.
+pub fn page(r: &ComplianceReport) -> String {
+    let mut body = format!(
+        "<h1>Compliance of {} under concession {}</h1><p>Period {} – {} · epochs {} · total deduction \
+         <b>{:.2} {}</b> (daily availability charge {:.2}) · {} condition points below their floor.</p>",
+        escape(&r.asset),
+        escape(&r.concession),
+        r.from,
+        r.to,
+        r.epochs.join(", "),
+        r.total_deduction,
+        escape(&r.currency),
+        r.daily_availability_charge,
+        r.floor_breaches
+    );
+    let _ = write!(
+        body,
+        "<h2>Defects: deadlines and deductions</h2>{}",
+        defects_table(r)
+    );
+    let _ = write!(
+        body,
+        "<h2>Trend per component</h2><div class='charts'>{}{}</div>",
+        trend_chart(r, "Total crack length per component", "mm", |t| t
+            .crack_length_mm),
+        trend_chart(r, "Defect count per component", "defects", |t| f64::from(
+            t.count
+        ))
+    );
+    let growth: Vec<String> = [
+        growth_chart(
+            r,
+            "length_mm",
+            "Crack growth (observed, fitted dashed)",
+            "length mm",
+        ),
+        growth_chart(
+            r,
+            "area_m2",
+            "Area defect growth (observed, fitted dashed)",
+            "area m²",
+        ),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    let _ = write!(
+        body,
+        "<h2>Defect growth curves</h2><div class='charts'>{}</div>",
+        growth.concat()
+    );
+    let _ = write!(body, "<h2>Condition index</h2>{}", condition_chart(r));
+    let _ = write!(
+        body,
+        "<h2>Handback outlook</h2><p>Projected from {} with a Markov step of {:.2} years to the concession's end on {}.</p>{}{}",
+        opt(&r.handback.basis_date),
+        r.handback.markov_period_years,
+        r.handback.handback_date,
+        outlook_chart(r),
+        handback_table(r)
+    );
+    if !r.notes.is_empty() {
+        let items: Vec<String> = r
+            .notes
+            .iter()
+            .map(|n| format!("<li>{}</li>", escape(n)))
+            .collect();
+        let _ = write!(body, "<h2>Notes</h2><ul>{}</ul>", items.concat());
+    }
+    format!(
+        "<!doctype html><html lang='en'><head><meta charset='utf-8'><title>Compliance: {}</title>\
+         <style>body{{font-family:sans-serif;max-width:70em;margin:1.5em auto;color:#222}}\
+         table{{border-collapse:collapse;margin:.5em 0}}td,th{{border:1px solid #ccc;padding:2px 8px;font-size:13px}}\
+         tr.overdue td,tr.rectifiedlate td{{background:#fde2e2}}tr.rectifiedintime td{{background:#e3f5e1}}\
+         .charts{{display:flex;flex-wrap:wrap;gap:1em}}</style></head><body>{body}</body></html>",
+        escape(&r.asset)
+    )
+}

@@ -1,0 +1,70 @@
+//! Retrieval of knowledge entries for a defect (seed §3.4): a query fusing the
+//! defect class, component, location and measured geometry, answered with the
+//! top-k entries. `Bm25Retriever` is the exact lexical backend built now; the
+//! embedding backend (equation 20's cosine over sentence embeddings, LanceDB)
+//! implements the same trait: it embeds `Query::text` and reports the cosine as
+//! `Hit::score`.
+
+mod bm25;
+
+pub use bm25::Bm25Retriever;
+
+use crate::Result;
+
+/// What to look for.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Query {
+    /// The fused query text (what an embedding backend embeds).
+    pub text: String,
+    /// Only entries of this kind ("provision" or "case"); `None` for all.
+    pub kind: Option<String>,
+    /// How many entries to return at most.
+    pub k: usize,
+}
+
+/// One retrieved entry, best first.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Hit {
+    /// The knowledge document's id.
+    pub id: String,
+    /// Backend-specific relevance (BM25 score, or cosine similarity); higher is better.
+    pub score: f64,
+}
+
+/// A retrieval backend over a knowledge base.
+pub trait Retriever: Send + Sync + std::fmt::Debug {
+    /// The backend's name, for reports and benchmarks.
+    fn name(&self) -> &'static str;
+    /// The top `query.k` entries, best first; ties broken by id for determinism.
+    fn search(&self, query: &Query) -> Result<Vec<Hit>>;
+}
+
+/// Words too common in the knowledge texts to tell entries apart.
+const STOP_WORDS: [&str; 24] = [
+    "a", "an", "and", "are", "as", "at", "be", "by", "for", "from", "in", "is", "it", "its", "of",
+    "on", "or", "so", "than", "that", "the", "this", "to", "with",
+];
+
+/// Lower-case terms: runs of letters and digits, a `.` kept between digits
+/// (`0.30`, `7.1n`), stop words dropped.
+pub fn terms(text: &str) -> Vec<String> {
+    let chars: Vec<char> = text.chars().collect();
+    let mut out = Vec::new();
+    let mut word = String::new();
+    for (i, &c) in chars.iter().enumerate() {
+        let inner_dot = c == '.'
+            && i > 0
+            && chars[i - 1].is_ascii_digit()
+            && chars.get(i + 1).is_some_and(|n| n.is_alphanumeric());
+        if c.is_alphanumeric() || inner_dot {
+            word.extend(c.to_lowercase());
+        } else if !word.is_empty() {
+            out.push(std::mem::take(&mut word));
+        }
+    }
+    if !word.is_empty() {
+        out.push(word);
+    }
+    out.retain(|w| !STOP_WORDS.contains(&w.as_str()));
+    out
+}
