@@ -28,4 +28,9 @@ if ! "$venv/bin/python" -c 'import duckdb' >/dev/null 2>&1; then
   python3 -m venv "$venv"
   "$venv/bin/pip" install --quiet "duckdb==2.0.1"
 fi
-echo "setup: ok (target folder $CARGO_TARGET_DIR, duckdb in $venv)"
+# ONNX Runtime's shared library (the official wheel) for the embedding retriever;
+# `ort` loads it at run time from this venv, or from ORT_DYLIB_PATH.
+if ! "$venv/bin/python" -c 'import onnxruntime, sys; sys.exit(onnxruntime.__version__ != "1.31.1")' >/dev/null 2>&1; then
+  "$venv/bin/pip" install --quiet "onnxruntime==1.31.1"
+fi
+echo "setup: ok (target folder $CARGO_TARGET_DIR, duckdb and onnxruntime in $venv)"

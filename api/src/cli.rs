@@ -37,6 +37,9 @@ pub enum Command {
     Demo {
         #[arg(long, default_value = "./twinvault-demo")]
         out: PathBuf,
+        /// A tiny scene and a few training iterations: seconds, for tests.
+        #[arg(long)]
+        quick: bool,
     },
     /// Register, list and show assets.
     #[command(subcommand)]
@@ -74,6 +77,8 @@ pub enum Command {
     Sign(SignArgs),
     /// Segment defects in a folder of images: one PNG mask per image, 255 = defect.
     Segment(SegmentArgs),
+    /// Diagnose an ingested epoch: segment, measure in 3-D, track, rate, report; a new version on main.
+    Diagnose(DiagnoseArgs),
     /// Diagnosis reports; `report diagnosis --case FILE.json` rates one measured defect.
     #[command(subcommand)]
     Report(ReportCommand),
@@ -462,6 +467,26 @@ pub struct SegmentArgs {
     /// classical | onnx
     #[arg(long, default_value = "classical")]
     pub backend: String,
+}
+
+#[derive(Debug, Args)]
+pub struct DiagnoseArgs {
+    #[arg(long)]
+    pub asset: String,
+    /// The epoch's date, YYYY-MM-DD.
+    #[arg(long)]
+    pub epoch: String,
+    /// The `twinvault synth` epoch folder whose gt/depth/*.npy give the
+    /// pixel→world coordinates (until localization exists).
+    #[arg(long)]
+    pub ground_truth: Option<PathBuf>,
+    /// grounded | chat (default: TWINVAULT_REPORT_BACKEND, else grounded; chat
+    /// reads TWINVAULT_CHAT_URL, _MODEL, _TIMEOUT_S, _API_KEY).
+    #[arg(long)]
+    pub report_backend: Option<String>,
+    /// Folder for diagnosis-DATE.md and diagnosis-DATE.html (created).
+    #[arg(long)]
+    pub out: PathBuf,
 }
 
 #[derive(Debug, Subcommand)]

@@ -258,7 +258,7 @@ pub fn build(store: &Store) -> anyhow::Result<DemoSummary> {
 }
 
 /// Removes a previous demo run at `dir`: only a folder whose `store/` is a
-/// twinvault store holding just the demo asset, so nothing of anyone else's goes.
+/// twinvault store holding just the demo's assets, so nothing of anyone else's goes.
 pub fn clear_previous(dir: &Path) -> anyhow::Result<()> {
     if !dir.exists() {
         return Ok(());
@@ -266,7 +266,10 @@ pub fn clear_previous(dir: &Path) -> anyhow::Result<()> {
     let is_demo = Store::open(dir.join("store"))
         .ok()
         .and_then(|s| s.assets().ok())
-        .is_some_and(|assets| assets.len() == 1 && assets[0].slug == ASSET);
+        .is_some_and(|assets| {
+            let ours = [ASSET, crate::demo_pipeline::PIPELINE_ASSET];
+            !assets.is_empty() && assets.iter().all(|a| ours.contains(&a.slug.as_str()))
+        });
     let empty = std::fs::read_dir(dir)?.next().is_none();
     if is_demo || empty {
         std::fs::remove_dir_all(dir)?;

@@ -17,6 +17,8 @@ mod commands;
 pub mod crash;
 pub mod demo;
 pub mod demo_data;
+pub mod demo_pipeline;
+pub mod diagnosis;
 mod output;
 pub mod progress;
 pub mod report;

@@ -23,7 +23,7 @@ fn fails_with(store: &Path, args: &[&str], needle: &str) {
 fn demo_then_history_commands() {
     let dir = tempfile::tempdir().unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_twinvault"))
-        .args(["--json", "demo", "--out"])
+        .args(["--json", "demo", "--quick", "--out"])
         .arg(dir.path().join("demo"))
         .output()
         .unwrap();
@@ -38,6 +38,27 @@ fn demo_then_history_commands() {
     let store = dir.path().join("demo/store");
     let versions = demo["summary"]["versions"].as_array().unwrap();
     assert_eq!(versions.len(), 3);
+    // The pipeline's bridge: a reconstructed version, then one diagnosis per epoch
+    // whose defects are the store's tracks.
+    let pipeline = &demo["pipeline"];
+    let diagnoses = pipeline["diagnoses"].as_array().unwrap();
+    assert_eq!(diagnoses.len(), 4);
+    let river_log = ok_json(&store, &["log", "--asset", "river-bridge"]);
+    assert_eq!(river_log.as_array().unwrap().len(), 5);
+    assert_eq!(river_log[0]["id"], diagnoses[3]["version"]);
+    let river_tracks = ok_json(&store, &["defects", "--asset", "river-bridge"]);
+    let max_track = diagnoses
+        .iter()
+        .flat_map(|d| d["defects"].as_array().unwrap())
+        .map(|d| d["track_id"].as_u64().unwrap())
+        .max()
+        .unwrap();
+    assert_eq!(river_tracks.as_array().unwrap().len() as u64, max_track);
+    assert!(
+        dir.path()
+            .join("demo/diagnosis/diagnosis-2028-01-15.md")
+            .exists()
+    );
 
     let log = ok_json(&store, &["log", "--asset", "demo-bridge"]);
     assert_eq!(log.as_array().unwrap().len(), 3);
@@ -70,7 +91,7 @@ fn demo_then_history_commands() {
     );
     // The demo again into the same folder replaces its own previous run.
     let again = Command::new(env!("CARGO_BIN_EXE_twinvault"))
-        .args(["--json", "demo", "--out"])
+        .args(["--json", "demo", "--quick", "--out"])
         .arg(dir.path().join("demo"))
         .output()
         .unwrap();
@@ -126,7 +147,7 @@ fn tags_are_permanent() {
     let dir = tempfile::tempdir().unwrap();
     let demo = dir.path().join("demo");
     let out = Command::new(env!("CARGO_BIN_EXE_twinvault"))
-        .args(["demo", "--out"])
+        .args(["demo", "--quick", "--out"])
         .arg(&demo)
         .output()
         .unwrap();

@@ -20,6 +20,7 @@ SELECT d.component_id AS component, strftime(m.epoch_date, '%Y-%m-%d') AS date,
 FROM read_parquet('parquet/measurements.parquet') m
 JOIN (SELECT DISTINCT asset, track_id, class, component_id
       FROM read_parquet('parquet/defects.parquet')) d USING (asset, track_id)
+WHERE asset = 'demo-bridge'
 GROUP BY ALL ORDER BY component, date";
 
 const DEDUCTION_SQL: &str = "
@@ -68,7 +69,10 @@ fn parquet_exports_answer_a_trend_query_in_duckdb() {
     let tmp = tempfile::tempdir().unwrap();
     let demo = tmp.path().join("demo");
     // `demo` keeps its own store; the --store that ok_json passes goes unused.
-    let summary = ok_json(tmp.path(), &["demo", "--out", demo.to_str().unwrap()]);
+    let summary = ok_json(
+        tmp.path(),
+        &["demo", "--quick", "--out", demo.to_str().unwrap()],
+    );
 
     // What the store says, through the CLI: every track's measurements.
     let store = demo.join("store");

@@ -22,7 +22,8 @@ pub enum Error {
         field: String,
         reason: String,
     },
-    /// A report backend (a chat endpoint) failed or answered something unusable.
+    /// A report or retrieval backend (a chat endpoint, the embedding model and
+    /// ONNX Runtime) is missing, failed or answered something unusable.
     #[error("report backend {backend}: {reason}")]
     Backend { backend: String, reason: String },
     /// A backend or feature that this build does not have yet.

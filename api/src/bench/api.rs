@@ -1,6 +1,7 @@
 //! `twinvault bench api`: the gRPC server on loopback under N concurrent clients
 //! over a few HTTP/2 connections, issuing a mix of history queries (a log page,
-//! as-of, a track's history, trends) on a synthetic lifecycle history for a
+//! as-of, a track's history, trends) and knowledge searches on a synthetic
+//! lifecycle history for a
 //! fixed time; throughput, latency quantiles, errors and the process's resident
 //! memory after warm-up and at the end.
 
@@ -16,7 +17,10 @@ use serde_json::json;
 use tonic::metadata::{Ascii, MetadataValue};
 use tonic::transport::Channel;
 use twinvault_schema::api::history_client::HistoryClient;
-use twinvault_schema::api::{AsOfRequest, LogRequest, TrackHistoryRequest, TrendsRequest};
+use twinvault_schema::api::knowledge_client::KnowledgeClient;
+use twinvault_schema::api::{
+    AsOfRequest, LogRequest, SearchRequest, TrackHistoryRequest, TrendsRequest,
+};
 use twinvault_schema::time::format_unix;
 use twinvault_store::Role;
 
@@ -32,7 +36,13 @@ const CONCESSION: &str = "bench";
 const DAY: i64 = 86_400;
 /// Seconds between resident-memory samples.
 const RSS_EVERY_S: u64 = 5;
-const KINDS: [&str; 4] = ["log", "as_of", "track_history", "trends"];
+const KINDS: [&str; 5] = ["log", "as_of", "track_history", "trends", "search"];
+/// Knowledge searches rotate over these, so BM25 scores differing term sets.
+const SEARCHES: [&str; 3] = [
+    "crack width deck reinforced concrete",
+    "spalling exposed rebar section loss",
+    "corrosion steel girder",
+];
 
 /// What the run is asked to do.
 #[derive(Debug, Clone, Copy)]
@@ -74,7 +84,7 @@ struct Targets {
 struct Tally {
     measuring: AtomicBool,
     stop: AtomicBool,
-    kinds: [Histogram; 4],
+    kinds: [Histogram; 5],
     errors: AtomicU64,
     /// The first error's status, to say what failed.
     first_error: std::sync::Mutex<Option<String>>,
@@ -90,7 +100,8 @@ fn with_bearer<T>(message: T, bearer: &MetadataValue<Ascii>) -> tonic::Request<T
 }
 
 async fn client(ch: Channel, t: Targets, seed: u64, tally: Arc<Tally>) {
-    let mut history = HistoryClient::new(ch);
+    let mut history = HistoryClient::new(ch.clone());
+    let mut knowledge = KnowledgeClient::new(ch);
     let mut rng = StdRng::seed_from_u64(seed);
     let bearer: MetadataValue<Ascii> = format!("Bearer {}", t.token).parse().expect("ascii token");
     while !tally.stop.load(Ordering::Relaxed) {
@@ -119,13 +130,24 @@ async fn client(ch: Channel, t: Targets, seed: u64, tally: Arc<Tally>) {
                     .await
                     .map(drop)
             }
-            _ => {
+            3 => {
                 let request = TrendsRequest {
                     asset,
                     ..Default::default()
                 };
                 history
                     .trends(with_bearer(request, &bearer))
+                    .await
+                    .map(drop)
+            }
+            _ => {
+                let request = SearchRequest {
+                    query: SEARCHES[rng.gen_range(0..SEARCHES.len())].into(),
+                    k: 5,
+                    ..Default::default()
+                };
+                knowledge
+                    .search(with_bearer(request, &bearer))
                     .await
                     .map(drop)
             }

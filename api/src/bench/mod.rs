@@ -8,6 +8,7 @@ mod history;
 mod latency;
 mod reconstruct;
 mod store;
+mod store_write;
 
 use std::path::Path;
 use std::time::Duration;

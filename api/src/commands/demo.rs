@@ -1,6 +1,7 @@
 //! `twinvault demo`: builds the demo history, prints what an auditor would ask of
-//! it, and writes an HTML report, the Parquet history tables and the compliance
-//! report under the demo concession beside the store.
+//! it, runs the pipeline stages on a synthetic bridge (synth, ingest, reconstruct,
+//! diagnose, GLB twin), and writes an HTML report, the Parquet history tables and
+//! the compliance report under the demo concession beside the store.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -9,16 +10,23 @@ use twinvault_store::Store;
 
 use super::report::{ComplianceRequest, create_concession, write_compliance};
 use crate::demo::{ASSET, DemoSummary, build, clear_previous};
+use crate::demo_pipeline::{PipelineSummary, run_pipeline};
 use crate::output::Output;
 
 /// The demo's contract: deadlines, deductions, floors and handback as data.
 const CONCESSION: &str = include_str!("../demo_concession.json");
 
-pub(crate) fn run(dir: &Path, out: Output) -> anyhow::Result<()> {
+pub(crate) fn run(dir: &Path, quick: bool, out: Output) -> anyhow::Result<()> {
     clear_previous(dir)?;
     let store_dir = dir.join("store");
     let store = Store::init(&store_dir)?;
     let summary = build(&store)?;
+    eprintln!(
+        "stage history: {} versions of {ASSET}",
+        summary.versions.len()
+    );
+    // Progress on stderr, so that --json keeps stdout to one object.
+    let pipeline = run_pipeline(&store, dir, quick, &mut |line| eprintln!("{line}"))?;
     let tables = store.export_parquet(&dir.join("parquet"))?;
     let report = dir.join("demo-report.html");
     std::fs::write(&report, html(&summary))?;
@@ -34,6 +42,7 @@ pub(crate) fn run(dir: &Path, out: Output) -> anyhow::Result<()> {
     let (compliance, written) = write_compliance(&store, &request, &dir.join("compliance"))?;
     let value = serde_json::json!({
         "summary": summary,
+        "pipeline": pipeline,
         "store": store_dir,
         "report": report,
         "parquet": tables,
@@ -43,8 +52,9 @@ pub(crate) fn run(dir: &Path, out: Output) -> anyhow::Result<()> {
     });
     out.emit(&value, |_| {
         format!(
-            "{}concession {concession}: deductions {:.2} {}, {} floor breaches\ncompliance report: {}\n",
+            "{}{}concession {concession}: deductions {:.2} {}, {} floor breaches\ncompliance report: {}\n",
             text(&summary, &store_dir, &report),
+            pipeline_text(&pipeline),
             compliance.total_deduction,
             compliance.currency,
             compliance.floor_breaches,
@@ -53,6 +63,32 @@ pub(crate) fn run(dir: &Path, out: Output) -> anyhow::Result<()> {
     })?;
     anyhow::ensure!(summary.fsck_clean, "fsck of the demo store found problems");
     Ok(())
+}
+
+/// Where the pipeline stages left their results.
+fn pipeline_text(p: &PipelineSummary) -> String {
+    let mut t = format!(
+        "\n{}: reconstructed {} ({:.1} s); update per epoch skipped (issue 5)\n",
+        p.asset,
+        &p.reconstructed_version[..12],
+        p.reconstruct_seconds
+    );
+    for d in &p.diagnoses {
+        let _ = writeln!(
+            t,
+            "  diagnosis {}: {} defects, version {} -> {}",
+            d.epoch,
+            d.defects.len(),
+            &d.version[..12],
+            d.html.display()
+        );
+    }
+    match &p.glb {
+        Some(glb) => writeln!(t, "twin (GLB): {}", glb.display()),
+        None => writeln!(t, "twin (GLB): none, the reconstruction found no surface"),
+    }
+    .ok();
+    t
 }
 
 fn text(s: &DemoSummary, store: &Path, report: &Path) -> String {

@@ -31,7 +31,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
                 format!("initialised an empty store in {}", cli.store.display())
             })
         }
-        Command::Demo { out: dir } => demo::run(dir, out),
+        Command::Demo { out: dir, quick } => demo::run(dir, *quick, out),
         Command::Asset(cmd) => assets::run(&open(&cli)?, cmd, &cli.actor, out),
         Command::Ingest(cmd) => ingest::run(&open(&cli)?, cmd, &cli.actor, out),
         Command::Synth(args) => synth::run(args, out),
@@ -48,6 +48,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Key(cmd) => maintenance::key(&open(&cli)?, cmd, &cli.actor, out),
         Command::Sign(args) => maintenance::sign(&open(&cli)?, args, out),
         Command::Segment(args) => diagnose::segment(args, out),
+        Command::Diagnose(args) => diagnose::diagnose(&open(&cli)?, args, &cli.actor, out),
         Command::Report(cmd) => diagnose::report(cmd, || open(&cli), out),
         Command::Bench(cmd) => crate::bench::run(cmd, out),
         Command::Serve(args) => serve::serve(open(&cli)?, args, out),

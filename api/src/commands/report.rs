@@ -77,6 +77,17 @@ pub fn write_compliance(
     req: &ComplianceRequest<'_>,
     dir: &Path,
 ) -> anyhow::Result<(ComplianceReport, WrittenReport)> {
+    let result = evaluate_compliance(store, req)?;
+    let written = report::write(dir, &result)?;
+    Ok((result, written))
+}
+
+/// Loads what the evaluation reads and evaluates it; store and diagnose errors
+/// stay downcastable, so the server can map them to status codes.
+pub fn evaluate_compliance(
+    store: &Store,
+    req: &ComplianceRequest<'_>,
+) -> anyhow::Result<ComplianceReport> {
     let asset = store.asset(req.asset)?;
     let id = match req.concession {
         Some(id) => id.to_string(),
@@ -111,9 +122,7 @@ pub fn write_compliance(
         from: &from,
         to: &to,
     };
-    let result = evaluate(&input, &ComplianceOptions::default())?;
-    let written = report::write(dir, &result)?;
-    Ok((result, written))
+    Ok(evaluate(&input, &ComplianceOptions::default())?)
 }
 
 pub(crate) fn compliance(

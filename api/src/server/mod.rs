@@ -7,7 +7,9 @@ mod concessions;
 mod epochs;
 mod history;
 mod jobs;
+mod knowledge;
 mod page;
+mod reports;
 mod runner;
 mod staging;
 mod status;
@@ -26,8 +28,11 @@ use twinvault_schema::api::concessions_server::ConcessionsServer;
 use twinvault_schema::api::epochs_server::EpochsServer;
 use twinvault_schema::api::history_server::HistoryServer;
 use twinvault_schema::api::jobs_server::JobsServer;
+use twinvault_schema::api::knowledge_server::KnowledgeServer;
+use twinvault_schema::api::reports_server::ReportsServer;
 use twinvault_store::Store;
 
+pub use knowledge::MAX_K;
 pub use staging::{MAX_CHUNK, MAX_FILE};
 
 /// What every service shares.
@@ -37,15 +42,18 @@ pub(crate) struct Shared {
     uploads: staging::Active,
     jobs: Arc<runner::Runner>,
     trends: Arc<trends::TrendsCache>,
+    knowledge: Arc<knowledge::KnowledgeIndex>,
 }
 
 /// The twinvault services' full names, as health checks and reflection list them.
-pub const SERVICES: [&str; 5] = [
+pub const SERVICES: [&str; 7] = [
     "twinvault.api.v1.Assets",
     "twinvault.api.v1.History",
     "twinvault.api.v1.Concessions",
     "twinvault.api.v1.Epochs",
     "twinvault.api.v1.Jobs",
+    "twinvault.api.v1.Knowledge",
+    "twinvault.api.v1.Reports",
 ];
 
 /// A server running in the background until [`Running::shutdown`] or drop.
@@ -99,6 +107,8 @@ pub async fn start(
         uploads: staging::Active::default(),
         jobs: runner::Runner::new(store.clone()),
         trends: Arc::default(),
+        // Once per server: the retriever's index is built from the whole base.
+        knowledge: knowledge::KnowledgeIndex::load(&store)?,
     };
     let auth = auth::Authenticate { store };
     let (health_reporter, health) = tonic_health::server::health_reporter();
@@ -140,7 +150,15 @@ pub async fn start(
             auth.clone(),
         ))
         .add_service(JobsServer::with_interceptor(
-            jobs::JobsService(shared),
+            jobs::JobsService(shared.clone()),
+            auth.clone(),
+        ))
+        .add_service(KnowledgeServer::with_interceptor(
+            knowledge::KnowledgeService(shared.clone()),
+            auth.clone(),
+        ))
+        .add_service(ReportsServer::with_interceptor(
+            reports::ReportsService(shared),
             auth,
         ));
     let (stop, stopped) = oneshot::channel::<()>();

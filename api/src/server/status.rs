@@ -24,6 +24,31 @@ pub(crate) fn from_store(e: StoreError) -> Status {
     Status::new(code, e.to_string())
 }
 
+/// Maps a diagnosis error: bad input is the caller's, the rest the server's.
+pub(crate) fn from_diagnose(e: twinvault_diagnose::Error) -> Status {
+    use twinvault_diagnose::Error as E;
+    let code = match &e {
+        E::Invalid { .. } => Code::InvalidArgument,
+        E::NotBuilt { .. } => Code::Unimplemented,
+        E::Backend { .. } => Code::Unavailable,
+        E::Io { .. } | E::Image { .. } => Code::Internal,
+    };
+    Status::new(code, e.to_string())
+}
+
+/// Maps an error of a CLI command reused by a handler: the store's and the
+/// diagnosis's keep their codes; the command's own refusals (no epochs yet)
+/// are unmet preconditions.
+pub(crate) fn from_command(e: anyhow::Error) -> Status {
+    match e.downcast::<StoreError>() {
+        Ok(store) => from_store(store),
+        Err(e) => match e.downcast::<twinvault_diagnose::Error>() {
+            Ok(diagnose) => from_diagnose(diagnose),
+            Err(e) => Status::failed_precondition(format!("{e:#}")),
+        },
+    }
+}
+
 /// INVALID_ARGUMENT naming `field`.
 pub(crate) fn invalid(field: &str, reason: impl std::fmt::Display) -> Status {
     Status::invalid_argument(format!("{field}: {reason}"))

@@ -4,6 +4,7 @@
 
 pub mod jobs;
 pub mod matrix;
+pub mod reports;
 pub mod upload;
 
 use std::collections::BTreeMap;

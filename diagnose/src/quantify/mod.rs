@@ -225,7 +225,9 @@ pub fn measure_region<C: ComponentLookup + ?Sized>(
             let photo = frame
                 .image
                 .filter(|_| class == DefectClass::Crack)
-                .and_then(|img| photometric_width(img, region, map, g.length_m));
+                .and_then(|img| photometric_width(img, region, map, g.length_m))
+                // A width at or below zero is no measurement: keep the mask's.
+                .filter(|p| p.max_width_m > 0.0 && p.mean_width_m > 0.0);
             if let Some(p) = photo {
                 m.max_width_mm = p.max_width_m * 1e3;
                 m.mean_width_mm = p.mean_width_m * 1e3;

@@ -1,13 +1,22 @@
 //! Retrieval of knowledge entries for a defect (seed §3.4): a query fusing the
 //! defect class, component, location and measured geometry, answered with the
-//! top-k entries. `Bm25Retriever` is the exact lexical backend built now; the
-//! embedding backend (equation 20's cosine over sentence embeddings, LanceDB)
-//! implements the same trait: it embeds `Query::text` and reports the cosine as
-//! `Hit::score`.
+//! top-k entries. `Bm25Retriever` is the exact lexical backend;
+//! `EmbeddingRetriever` is equation 20's cosine over all-MiniLM-L6-v2 sentence
+//! embeddings (ONNX Runtime, exact search in memory; LanceDB storage is not
+//! built): it embeds `Query::text` and reports the cosine as `Hit::score`.
+//! `HybridRetriever` fuses rankings by reciprocal rank.
 
 mod bm25;
+mod embed;
+mod hybrid;
+mod onnx_runtime;
+mod vector;
 
 pub use bm25::Bm25Retriever;
+pub use embed::{MAX_TOKENS, MODEL_DIR, MiniLmEmbedder, cosine, normalise};
+pub use hybrid::{HybridRetriever, RRF_K, reciprocal_rank_fusion};
+pub use onnx_runtime::{ONNXRUNTIME_WHEEL, library_in_venv, library_path};
+pub use vector::{EmbeddingRetriever, entry_text};
 
 use crate::Result;
 

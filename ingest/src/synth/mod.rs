@@ -77,6 +77,27 @@ impl Scene {
             Scene::Tunnel => "tunnel",
         }
     }
+
+    /// The scene's box-shaped components as `(name, min, max)` in metres, the
+    /// ground left out: what a measured defect is placed on. (Round parts such
+    /// as columns and cables are not boxes and are not listed.)
+    pub fn component_boxes(self) -> Vec<(String, [f64; 3], [f64; 3])> {
+        let def = match self {
+            Scene::Bridge => scenes::bridge(1),
+            Scene::Tunnel => scenes::tunnel(1),
+        };
+        def.world
+            .parts
+            .iter()
+            .filter(|p| p.component != "ground")
+            .filter_map(|p| match p.shape {
+                geom::Shape::Cuboid { min, max } => {
+                    Some((p.component.clone(), min.to_array(), max.to_array()))
+                }
+                geom::Shape::Cylinder(_) => None,
+            })
+            .collect()
+    }
 }
 
 impl std::str::FromStr for Scene {
