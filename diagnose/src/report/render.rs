@@ -3,6 +3,7 @@
 use std::fmt::Write;
 
 use super::Diagnosis;
+use super::parts::fmt_mm;
 
 fn escape(s: &str) -> String {
     s.replace('&', "&amp;")
@@ -20,7 +21,11 @@ fn fields(
     let geometry: Vec<String> = d
         .geometry
         .iter()
-        .map(|m| format!("{} {} {}", m.name, m.value, m.unit))
+        .map(|m| {
+            // `width_mm` reads as "width"; the unit follows the rounded value.
+            let name = m.name.strip_suffix("_mm").unwrap_or(&m.name);
+            format!("{name} {} {}", fmt_mm(m.value), m.unit)
+        })
         .collect();
     let cites: Vec<String> = d
         .citations

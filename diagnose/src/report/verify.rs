@@ -180,7 +180,11 @@ fn check_units(
                     i += 2;
                     continue;
                 }
-                (Some(n), None, Some("mm")) if !known.iter().any(|k| (k - n).abs() < 1e-6) => {
+                (Some(n), None, Some("mm"))
+                    if !known
+                        .iter()
+                        .any(|k| (k - n).abs() <= printed_tolerance(&words[i])) =>
+                {
                     v.corrections
                         .push(format!("unsupported figure {n} mm in: {}", s.text));
                 }
@@ -190,5 +194,29 @@ fn check_units(
             i += 1;
         }
         s.text = out.join(" ");
+    }
+}
+
+/// Half a unit of the last printed digit: `32.59` stands for any value that
+/// rounds to it, so a measurement printed to two decimals is still supported.
+fn printed_tolerance(word: &str) -> f64 {
+    let decimals = word.split_once('.').map_or(0, |(_, frac)| frac.len());
+    0.5 * 10f64.powi(-(decimals as i32)) + 1e-9
+}
+
+#[cfg(test)]
+mod tests {
+    use super::printed_tolerance;
+
+    #[test]
+    fn a_figure_stands_for_the_values_that_round_to_it() {
+        let supported = |printed: &str, value: f64| {
+            let n: f64 = printed.parse().unwrap();
+            (value - n).abs() <= printed_tolerance(printed)
+        };
+        assert!(supported("32.59", 32.593852));
+        assert!(!supported("32.59", 32.6));
+        assert!(supported("2201", 2201.26));
+        assert!(!supported("0.2", 0.26));
     }
 }
