@@ -59,6 +59,16 @@ fn demo_then_history_commands() {
             .join("demo/diagnosis/diagnosis-2028-01-15.md")
             .exists()
     );
+    // The pipeline's bridge under the same contract: one compliance row per track.
+    let river_report: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(dir.path().join("demo/compliance-river-bridge/report.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(river_report["asset"], "river-bridge");
+    assert_eq!(
+        river_report["defects"].as_array().unwrap().len() as u64,
+        max_track
+    );
 
     let log = ok_json(&store, &["log", "--asset", "demo-bridge"]);
     assert_eq!(log.as_array().unwrap().len(), 3);

@@ -6,11 +6,12 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
+use twinvault_diagnose::compliance::Status;
 use twinvault_store::Store;
 
 use super::report::{ComplianceRequest, create_concession, write_compliance};
 use crate::demo::{ASSET, DemoSummary, build, clear_previous};
-use crate::demo_pipeline::{PipelineSummary, run_pipeline};
+use crate::demo_pipeline::{PIPELINE_ASSET, PipelineSummary, run_pipeline};
 use crate::output::Output;
 
 /// The demo's contract: deadlines, deductions, floors and handback as data.
@@ -40,6 +41,17 @@ pub(crate) fn run(dir: &Path, quick: bool, out: Output) -> anyhow::Result<()> {
         ..Default::default()
     };
     let (compliance, written) = write_compliance(&store, &request, &dir.join("compliance"))?;
+    // The pipeline's asset under the same contract: its defects come from diagnose.
+    store.set_asset_concession(PIPELINE_ASSET, id, "authority")?;
+    let pipeline_request = ComplianceRequest {
+        asset: PIPELINE_ASSET,
+        ..Default::default()
+    };
+    let (pipeline_compliance, pipeline_written) = write_compliance(
+        &store,
+        &pipeline_request,
+        &dir.join(format!("compliance-{PIPELINE_ASSET}")),
+    )?;
     let value = serde_json::json!({
         "summary": summary,
         "pipeline": pipeline,
@@ -49,16 +61,26 @@ pub(crate) fn run(dir: &Path, quick: bool, out: Output) -> anyhow::Result<()> {
         "concession": concession,
         "compliance": written,
         "total_deduction": compliance.total_deduction,
+        "pipeline_compliance": pipeline_written,
+        "pipeline_total_deduction": pipeline_compliance.total_deduction,
     });
     out.emit(&value, |_| {
         format!(
-            "{}{}concession {concession}: deductions {:.2} {}, {} floor breaches\ncompliance report: {}\n",
+            "{}{}concession {concession}: deductions {:.2} {}, {} floor breaches\ncompliance report: {}\n{PIPELINE_ASSET} compliance: deductions {:.2} {}, {} defects overdue -> {}\n",
             text(&summary, &store_dir, &report),
             pipeline_text(&pipeline),
             compliance.total_deduction,
             compliance.currency,
             compliance.floor_breaches,
-            written.html.display()
+            written.html.display(),
+            pipeline_compliance.total_deduction,
+            pipeline_compliance.currency,
+            pipeline_compliance
+                .defects
+                .iter()
+                .filter(|d| d.status == Status::Overdue)
+                .count(),
+            pipeline_written.html.display()
         )
     })?;
     anyhow::ensure!(summary.fsck_clean, "fsck of the demo store found problems");
