@@ -38,6 +38,7 @@ mod jobs;
 mod keys;
 mod knowledge;
 mod objects;
+mod parallel;
 mod store;
 pub mod tiles;
 pub mod tokens;

@@ -8,6 +8,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use twinvault_schema::{ObjectId, StoredRecord, decode_record, encode_record};
 
 use crate::backend::ObjectBackend;
+use crate::parallel::map_chunks;
 use crate::{Result, StoreError};
 
 /// zstd level: 1 keeps writes close to raw-disk speed; field bricks gain little
@@ -112,23 +113,14 @@ impl Objects {
         if threads == 1 || total < PARALLEL_BYTES {
             return fresh.iter().map(compress).collect();
         }
-        let chunk = fresh.len().div_ceil(threads);
-        std::thread::scope(|scope| {
-            let handles: Vec<_> = fresh
-                .chunks(chunk)
-                .map(|part| {
-                    scope.spawn(move || part.iter().map(compress).collect::<Result<Vec<_>>>())
-                })
-                .collect();
-            let mut out = Vec::with_capacity(fresh.len());
-            for handle in handles {
-                out.extend(handle.join().map_err(|_| StoreError::Backend {
-                    backend: self.backend.location(None),
-                    reason: "a compression thread panicked".into(),
-                })??);
-            }
-            Ok(out)
-        })
+        let parts = map_chunks(
+            fresh,
+            threads,
+            || self.backend.location(None),
+            "compressing objects",
+            |part| part.iter().map(compress).collect::<Result<Vec<_>>>(),
+        )?;
+        Ok(parts.into_iter().flatten().collect())
     }
 
     pub fn put_record<R: StoredRecord>(&self, record: &R) -> Result<ObjectId> {

@@ -57,15 +57,7 @@ pub(super) fn run(
         crash_rounds: crash_rounds.unwrap_or(sizes.crash_rounds),
         ..sizes
     };
-    let scratch = tempfile::Builder::new()
-        .prefix("twinvault-bench-")
-        .tempdir_in(match dir {
-            Some(d) => {
-                std::fs::create_dir_all(d)?;
-                d.to_path_buf()
-            }
-            None => std::env::temp_dir(),
-        })?;
+    let scratch = super::scratch_dir("twinvault-bench-", dir)?;
     let root = scratch.path();
 
     let write = write_ratio(&root.join("write"), sizes.write_objects)?;

@@ -57,15 +57,7 @@ pub fn load_frames(
             .or(record.pose_prior.as_ref())
             .and_then(pose_matrix)
             .with_context(|| format!("{what}: has no pose"))?;
-        let camera = PinholeCamera {
-            width: k.width,
-            height: k.height,
-            fx: k.fx,
-            fy: k.fy,
-            cx: k.cx,
-            cy: k.cy,
-            c2w,
-        };
+        let camera = PinholeCamera::from_intrinsics(&k, c2w);
         let blob = ObjectId::from_ref(record.blob.as_ref())?
             .with_context(|| format!("{what}: has no image blob"))?;
         let image = image::load_from_memory(&store.objects().get(&blob)?)

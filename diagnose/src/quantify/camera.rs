@@ -4,6 +4,7 @@
 //! `(i + 0.5, j + 0.5)`.
 
 use twinvault_schema::camera::Matrix4;
+use twinvault_schema::record::Intrinsics;
 
 use crate::{Error, Result};
 
@@ -46,6 +47,19 @@ pub fn norm(a: V3) -> f64 {
 }
 
 impl PinholeCamera {
+    /// The camera of stored or ingested intrinsics `k` at pose `c2w`.
+    pub fn from_intrinsics(k: &Intrinsics, c2w: Matrix4) -> Self {
+        Self {
+            width: k.width,
+            height: k.height,
+            fx: k.fx,
+            fy: k.fy,
+            cx: k.cx,
+            cy: k.cy,
+            c2w,
+        }
+    }
+
     /// The optical centre in world coordinates.
     pub fn centre(&self) -> V3 {
         [self.c2w[0][3], self.c2w[1][3], self.c2w[2][3]]

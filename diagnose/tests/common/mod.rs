@@ -63,15 +63,7 @@ pub fn frames(month: u32) -> Vec<GtFrame> {
         .map(|f| {
             let k = &f.intrinsics;
             let stem = f.file_name.trim_end_matches(".png").to_string();
-            let camera = PinholeCamera {
-                width: k.width,
-                height: k.height,
-                fx: k.fx,
-                fy: k.fy,
-                cx: k.cx,
-                cy: k.cy,
-                c2w: f.reference_pose.unwrap_or(f.pose),
-            };
+            let camera = PinholeCamera::from_intrinsics(k, f.reference_pose.unwrap_or(f.pose));
             let depth = read_npy_f32(&dir.join("gt/depth").join(format!("{stem}.npy")));
             let map = WorldMap::from_depth(&depth, &camera).unwrap();
             let inst = image::open(dir.join("gt/instances").join(format!("{stem}.png")))

@@ -15,6 +15,7 @@ use std::time::SystemTime;
 use twinvault_schema::ObjectId;
 
 use super::{ObjectBackend, ObjectMeta};
+use crate::parallel::map_chunks;
 use crate::{Result, StoreError};
 
 /// Objects of one batch written at once; a few keep the device's queue busy.
@@ -85,26 +86,16 @@ impl ObjectBackend for LocalBackend {
             .iter()
             .filter(|(id, _)| !self.path_of(id).exists())
             .collect();
-        let writers = missing.len().min(WRITER_THREADS);
-        let written = if writers <= 1 {
-            self.write_all(&missing)?
-        } else {
-            // fsyncs wait on the device, not the CPU: several in flight overlap.
-            let chunk = missing.len().div_ceil(writers);
-            std::thread::scope(|scope| {
-                let handles: Vec<_> = missing
-                    .chunks(chunk)
-                    .map(|part| scope.spawn(move || self.write_all(part)))
-                    .collect();
-                handles.into_iter().try_fold(0, |sum, handle| {
-                    let n = handle.join().map_err(|_| StoreError::Backend {
-                        backend: self.location(None),
-                        reason: "an object writer thread panicked".into(),
-                    })??;
-                    Ok::<_, StoreError>(sum + n)
-                })
-            })?
-        };
+        // fsyncs wait on the device, not the CPU: several in flight overlap.
+        let written: usize = map_chunks(
+            &missing,
+            WRITER_THREADS,
+            || self.location(None),
+            "writing objects",
+            |part| self.write_all(part),
+        )?
+        .into_iter()
+        .sum();
         if written > 0 {
             sync_dir(&self.root)?;
         }
