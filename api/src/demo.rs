@@ -6,6 +6,8 @@
 use std::path::Path;
 
 use serde::Serialize;
+use twinvault_diagnose::rate::{Case, rate};
+use twinvault_schema::labels::defect_class;
 use twinvault_schema::record::{
     AssetKind, Component, ComponentKind, Defect, DefectClass, DefectSet, Epoch, FieldConfig,
     JobSpec, Measurement, Metric, Parameter, TwinVersion,
@@ -49,6 +51,24 @@ struct Step {
     defects: fn(&str) -> Vec<Defect>,
 }
 
+/// The condition state the provision table gives a reinforced-concrete deck
+/// defect, so the demo's records agree with its own rating and forecasts.
+fn table_state(class: DefectClass, width_mm: Option<f64>, depth_mm: Option<f64>) -> u32 {
+    let case = Case {
+        class: defect_class(class as i32),
+        material: "reinforced_concrete".into(),
+        element: Some(12),
+        width_mm,
+        depth_mm,
+        ..Default::default()
+    };
+    // Classes the table does not grade (efflorescence) count as fair.
+    rate(&case, &[])
+        .ok()
+        .and_then(|r| r.condition_state.trim_start_matches("CS").parse().ok())
+        .unwrap_or(2)
+}
+
 fn crack(track: u64, date: &str, length_mm: f64, width_mm: f64) -> Defect {
     Defect {
         track_id: track,
@@ -58,7 +78,7 @@ fn crack(track: u64, date: &str, length_mm: f64, width_mm: f64) -> Defect {
             length_mm,
             max_width_mm: width_mm,
             mean_width_mm: width_mm * 0.6,
-            condition_state: if width_mm < 0.3 { 2 } else { 3 },
+            condition_state: table_state(DefectClass::Crack, Some(width_mm), None),
             epoch_date: date.into(),
             ..Default::default()
         }),
@@ -74,7 +94,7 @@ fn area_defect(track: u64, class: DefectClass, date: &str, area_m2: f64, depth_m
         measurement: Some(Measurement {
             area_m2,
             depth_mm,
-            condition_state: if depth_mm > 20.0 { 3 } else { 2 },
+            condition_state: table_state(class, None, Some(depth_mm)),
             epoch_date: date.into(),
             ..Default::default()
         }),
@@ -89,7 +109,7 @@ const STEPS: [Step; 3] = [
         damage: |_, _| {},
         defects: |d| {
             vec![
-                crack(1, d, 120.0, 0.15),
+                crack(1, d, 120.0, 0.45),
                 area_defect(2, DefectClass::Efflorescence, d, 0.04, 0.0),
             ]
         },
@@ -103,7 +123,7 @@ const STEPS: [Step; 3] = [
         },
         defects: |d| {
             vec![
-                crack(1, d, 180.0, 0.22),
+                crack(1, d, 180.0, 0.62),
                 area_defect(2, DefectClass::Efflorescence, d, 0.05, 0.0),
                 area_defect(3, DefectClass::Spalling, d, 0.03, 12.0),
             ]
@@ -119,8 +139,8 @@ const STEPS: [Step; 3] = [
         },
         defects: |d| {
             vec![
-                crack(1, d, 260.0, 0.34),
-                area_defect(3, DefectClass::Spalling, d, 0.05, 24.0),
+                crack(1, d, 260.0, 0.85),
+                area_defect(3, DefectClass::Spalling, d, 0.09, 27.0),
             ]
         },
     },

@@ -143,4 +143,22 @@ fn parquet_exports_answer_a_trend_query_in_duckdb() {
     );
     assert_eq!(totals["overdue"].as_u64(), Some(2));
     assert_eq!(totals["breaches"].as_u64(), Some(1));
+
+    // The next-state forecasts: the same rows as report.json, dates as dates.
+    let forecasts = duckdb(
+        &demo,
+        "SELECT track_id, outlook, strftime(predicted, '%Y-%m-%d') AS predicted \
+         FROM read_parquet('compliance/next_state_forecasts.parquet') ORDER BY track_id",
+    );
+    let expected: Vec<serde_json::Value> = report["forecasts"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| serde_json::json!({"track_id": f["track_id"], "outlook": f["outlook"], "predicted": f["date"]}))
+        .collect();
+    assert!(
+        !expected.is_empty(),
+        "the demo's open defects have forecasts"
+    );
+    assert_eq!(forecasts, expected);
 }

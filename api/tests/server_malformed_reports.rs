@@ -25,6 +25,7 @@ async fn malformed_report_and_search_requests_get_the_right_code() {
         asset: asset.into(),
         from: from.into(),
         to: to.into(),
+        ..Default::default()
     };
     let diagnosis = |class: i32, material: &str| DiagnosisRequest {
         class,

@@ -4,7 +4,7 @@
 mod server_support;
 
 use server_support::reports::{
-    DAYS_OVERDUE, DEADLINE, DEDUCTION, EPOCHS, TRACK, girder_crack, search, seed,
+    CS3_ON, DAYS_OVERDUE, DEADLINE, DEDUCTION, EPOCHS, SPALL, TRACK, girder_crack, search, seed,
 };
 use server_support::{OTHER, OWN, authed, fixture};
 use twinvault_schema::api::knowledge_client::KnowledgeClient;
@@ -73,6 +73,7 @@ async fn compliance_reports_the_overdue_crack_and_its_deduction() {
         asset: "culvert-n".into(),
         from: EPOCHS[0].into(),
         to: EPOCHS[1].into(),
+        ..Default::default()
     };
     let got = client
         .compliance(authed(request, f.token(OWN, Role::Auditor)))
@@ -86,7 +87,8 @@ async fn compliance_reports_the_overdue_crack_and_its_deduction() {
     assert_eq!((got.from.as_str(), got.to.as_str()), (EPOCHS[0], EPOCHS[1]));
     assert_eq!(got.currency, "EUR");
     assert_eq!(got.epochs, EPOCHS);
-    assert_eq!(got.defects.len(), 1, "{got:?}");
+    assert_eq!(got.defects.len(), 2, "{got:?}");
+    assert_eq!(got.next_page_token, "");
     let crack = &got.defects[0];
     assert_eq!(crack.track_id, TRACK);
     assert_eq!(crack.category, "crack");
@@ -98,7 +100,25 @@ async fn compliance_reports_the_overdue_crack_and_its_deduction() {
     assert_eq!(crack.status, "overdue");
     assert_eq!(crack.days_overdue, DAYS_OVERDUE);
     assert_eq!(crack.deduction, DEDUCTION);
+    let spall = &got.defects[1];
+    assert_eq!(
+        (spall.track_id, spall.status.as_str()),
+        (SPALL, "not_contractual")
+    );
     assert_eq!(got.total_deduction, DEDUCTION);
+    // The widening crack reaches CS3 where its width line meets 1.27 mm.
+    let c = &got.forecasts[0];
+    assert_eq!((c.track_id, c.current_state, c.next_state), (TRACK, 2, 3));
+    assert_eq!(
+        (c.outlook.as_str(), c.measure.as_str()),
+        ("predicted", "width_mm")
+    );
+    assert_eq!((c.threshold, c.last_value), (Some(1.27), Some(0.8)));
+    assert_eq!((c.model.as_str(), c.predicted.as_str()), ("linear", CS3_ON));
+    // The spall, seen once: graded, nothing to fit yet.
+    let s = &got.forecasts[1];
+    assert_eq!((s.track_id, s.outlook.as_str()), (SPALL, "one_epoch"));
+    assert_eq!(s.predicted, "");
     // The JSON is the CLI's report.json: the same numbers, and the rest beside them.
     let json: serde_json::Value = serde_json::from_str(&got.report_json).unwrap();
     assert_eq!(json["total_deduction"], DEDUCTION);
@@ -121,6 +141,48 @@ async fn compliance_reports_the_overdue_crack_and_its_deduction() {
         ("2027-01-01", EPOCHS[1])
     );
     assert_eq!(default.total_deduction, DEDUCTION);
+}
+
+#[tokio::test]
+async fn compliance_pages_defects_with_their_forecasts() {
+    let f = fixture(None).await;
+    seed(&f);
+    let mut client = ReportsClient::new(f.channel().await);
+    let token = f.token(OWN, Role::Authority);
+    let page = |page_token: String| ComplianceRequest {
+        asset: "culvert-n".into(),
+        page_size: 1,
+        page_token,
+        ..Default::default()
+    };
+    let first = client
+        .compliance(authed(page(String::new()), token))
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(first.defects.len(), 1);
+    assert_eq!(first.defects[0].track_id, TRACK);
+    assert_eq!(first.forecasts.len(), 1);
+    assert_eq!(first.forecasts[0].track_id, TRACK);
+    assert!(!first.next_page_token.is_empty());
+    assert!(!first.report_json.is_empty());
+    let second = client
+        .compliance(authed(page(first.next_page_token.clone()), token))
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(second.defects[0].track_id, SPALL);
+    assert_eq!(second.forecasts[0].track_id, SPALL);
+    assert_eq!(second.next_page_token, "");
+    // Totals on every page, report.json on the first only.
+    assert_eq!(second.total_deduction, first.total_deduction);
+    assert_eq!(second.condition, first.condition);
+    assert_eq!(second.report_json, "");
+    let bad = client
+        .compliance(authed(page("zz".into()), token))
+        .await
+        .unwrap_err();
+    assert_eq!(bad.code(), tonic::Code::InvalidArgument, "{bad:?}");
 }
 
 #[tokio::test]

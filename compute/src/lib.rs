@@ -4,9 +4,10 @@
 //! `freq` (frequency-domain enhancement and saliency, seed equations 1–4),
 //! `stereo` (plane-sweep depths between posed views), `field` (the voxel
 //! radiance field, equations 5–8), `mesh` (marching cubes), `metrics`
-//! (Chamfer, F1, PSNR) and `reconstruct`, which chains them. `jobs` load
-//! records, call them and commit a version. Localization, change detection
-//! and fusion arrive with the update issue.
+//! (Chamfer, F1, PSNR) and `reconstruct`, which chains them; `change`
+//! (equations 15–17 and a dense CRF) compares a new epoch with the twin.
+//! `jobs` load records, call them and commit a version. Localization, the
+//! local update and fusion arrive with the update issue.
 //!
 //! ```
 //! use twinvault_compute::freq::{EnhanceConfig, ImageF32, enhance};
@@ -18,6 +19,7 @@
 //! assert_eq!(twinvault_compute::CODE_VERSION, env!("CARGO_PKG_VERSION"));
 //! ```
 
+pub mod change;
 mod error;
 pub mod field;
 pub mod freq;

@@ -16,7 +16,7 @@ use serde::Serialize;
 use twinvault_diagnose::DefectClass;
 use twinvault_diagnose::knowledge::KnowledgeBase;
 use twinvault_diagnose::quantify::{DefectMeasurement, Frame, quantify_mask};
-use twinvault_diagnose::report::{ReportBackend, diagnose, to_html, to_markdown};
+use twinvault_diagnose::report::{ImagePart, ReportBackend, diagnose, to_html, to_markdown};
 use twinvault_diagnose::retrieve::Bm25Retriever;
 use twinvault_diagnose::segment::{Backend, segmenter};
 use twinvault_diagnose::track::{Observation, merge_views};
@@ -24,6 +24,9 @@ use twinvault_store::Store;
 
 pub use association::months;
 pub use frames::{EpochFrame, load_frames, scene_components};
+
+/// Pixels of context around a defect in the crop a chat model is sent.
+const CHAT_CROP_MARGIN: usize = 24;
 
 /// What the segmentation says of its backends (the ONNX one has no model yet).
 pub const SEGMENTATION_NOTE: &str =
@@ -150,7 +153,16 @@ pub fn diagnose_epoch(
         progress("rating and reporting", j, merged.len());
         let (m, frame) = &measured[best_view(&measured, &into, j)];
         let input = records::defect_input(&asset, a.track_id, m, &frames[*frame].file_name);
-        let report = diagnose(&input, req.backend, kb, &retriever, None)?;
+        // A chat model sees the defect's crop of its best view; the grounded one needs no image.
+        let image = match req.backend {
+            ReportBackend::Chat(_) => Some(ImagePart::png_crop(
+                &frames[*frame].image,
+                m.pixel_box,
+                CHAT_CROP_MARGIN,
+            )?),
+            ReportBackend::Grounded => None,
+        };
+        let report = diagnose(&input, req.backend, kb, &retriever, image.as_ref())?;
         diagnosed.push(records::Diagnosed {
             assigned: a.clone(),
             measurement: m.clone(),

@@ -4,7 +4,7 @@
 
 use twinvault_diagnose::DefectClass;
 use twinvault_diagnose::quantify::DefectMeasurement;
-use twinvault_diagnose::rate::Case;
+use twinvault_diagnose::rate::{Case, material_and_element};
 use twinvault_diagnose::report::{DefectInput, Diagnosis, Method};
 use twinvault_diagnose::track::TrackState;
 use twinvault_schema::ObjectId;
@@ -46,17 +46,6 @@ fn component_kind(id: &str) -> String {
         .map_or_else(|| id.to_string(), |(_, kind)| kind.to_string())
 }
 
-/// The asset's record of component `id`: its material as the rating spells it
-/// (reinforced concrete when not recorded) and its AASHTO element number.
-fn material_and_element(asset: &Asset, id: &str) -> (String, Option<u32>) {
-    let c = asset.components.iter().find(|c| c.id == id);
-    let material = c
-        .map(|c| c.material.trim().replace([' ', '-'], "_").to_lowercase())
-        .filter(|m| twinvault_diagnose::rate::MATERIALS.contains(&m.as_str()))
-        .unwrap_or_else(|| "reinforced_concrete".into());
-    (material, c.and_then(|c| c.element_code.parse().ok()))
-}
-
 /// The report input of measured defect `m`, tracked as `track_id`.
 pub fn defect_input(
     asset: &Asset,
@@ -65,7 +54,7 @@ pub fn defect_input(
     image: &str,
 ) -> DefectInput {
     let component = m.component.clone().unwrap_or_default();
-    let (material, element) = material_and_element(asset, &component);
+    let (material, element) = material_and_element(&asset.components, &component);
     let mut case = Case {
         class: m.class.as_str().to_string(),
         material,

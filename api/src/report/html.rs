@@ -5,6 +5,7 @@ use std::fmt::Write as _;
 
 use twinvault_diagnose::compliance::ComplianceReport;
 
+use super::html_tables::{defects_table, forecast_table, handback_table, opt, transitions_table};
 use super::svg::{Chart, Series, day, escape};
 
 fn dated(points: &[(String, f64)]) -> Vec<(f64, f64)> {
@@ -152,61 +153,6 @@ fn outlook_chart(r: &ComplianceReport) -> String {
     .render()
 }
 
-fn opt(v: &Option<String>) -> &str {
-    v.as_deref().unwrap_or("—")
-}
-
-fn defects_table(r: &ComplianceReport) -> String {
-    let mut t = String::from(
-        "<table><tr><th>track</th><th>category</th><th>component</th><th>detected</th><th>worst CS</th>\
-         <th>deadline</th><th>rectified</th><th>status</th><th>days overdue</th><th>deduction</th></tr>",
-    );
-    for d in &r.defects {
-        let _ = write!(
-            t,
-            "<tr class='{}'><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>CS{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{:.2} {}</td></tr>",
-            escape(&format!("{:?}", d.status).to_lowercase()),
-            d.track_id,
-            escape(&d.category),
-            escape(&d.component),
-            d.detected,
-            d.worst_condition_state,
-            opt(&d.deadline),
-            opt(&d.rectified_on),
-            d.status.as_str(),
-            d.days_overdue,
-            d.deduction,
-            escape(&r.currency)
-        );
-    }
-    t.push_str("</table>");
-    t
-}
-
-fn handback_table(r: &ComplianceReport) -> String {
-    let mut t = String::from(
-        "<table><tr><th>requirement</th><th>test</th><th>date</th><th>threshold</th><th>projected</th><th>met</th></tr>",
-    );
-    for c in &r.handback.checks {
-        let _ = write!(
-            t,
-            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
-            escape(&c.description),
-            escape(&c.test),
-            c.date,
-            c.threshold,
-            c.projected_index.map_or("—".into(), |i| format!("{i:.1}")),
-            match c.met {
-                Some(true) => "yes",
-                Some(false) => "no",
-                None => "—",
-            }
-        );
-    }
-    t.push_str("</table>");
-    t
-}
-
 /// The whole page.
 pub fn page(r: &ComplianceReport) -> String {
     let mut body = format!(
@@ -258,6 +204,12 @@ pub fn page(r: &ComplianceReport) -> String {
         "<h2>Defect growth curves</h2><div class='charts'>{}</div>",
         growth.concat()
     );
+    let _ = write!(
+        body,
+        "<h2>When open defects reach their next condition state</h2><p>Growth fit of each \
+         measure the provision table grades, run to the next state's bound; the earliest governs.</p>{}",
+        forecast_table(r)
+    );
     let _ = write!(body, "<h2>Condition index</h2>{}", condition_chart(r));
     let _ = write!(
         body,
@@ -268,6 +220,13 @@ pub fn page(r: &ComplianceReport) -> String {
         outlook_chart(r),
         handback_table(r)
     );
+    if !r.handback.transitions.is_empty() {
+        let _ = write!(
+            body,
+            "<h3>Condition-state transitions per element (Markov, no repair)</h3><div class='charts'>{}</div>",
+            transitions_table(r)
+        );
+    }
     if !r.notes.is_empty() {
         let items: Vec<String> = r
             .notes
@@ -280,7 +239,7 @@ pub fn page(r: &ComplianceReport) -> String {
         "<!doctype html><html lang='en'><head><meta charset='utf-8'><title>Compliance: {}</title>\
          <style>body{{font-family:sans-serif;max-width:70em;margin:1.5em auto;color:#222}}\
          table{{border-collapse:collapse;margin:.5em 0}}td,th{{border:1px solid #ccc;padding:2px 8px;font-size:13px}}\
-         tr.overdue td,tr.rectifiedlate td{{background:#fde2e2}}tr.rectifiedintime td{{background:#e3f5e1}}\
+         tr.overdue td,tr.rectified_late td{{background:#fde2e2}}tr.rectified_in_time td{{background:#e3f5e1}}\
          .charts{{display:flex;flex-wrap:wrap;gap:1em}}</style></head><body>{body}</body></html>",
         escape(&r.asset)
     )

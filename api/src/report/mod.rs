@@ -2,6 +2,7 @@
 //! report.json and Parquet tables — whole or not at all.
 
 mod html;
+mod html_tables;
 pub mod svg;
 mod tables;
 

@@ -1,6 +1,6 @@
 //! The compliance report's tables as Parquet, one file per table, for DuckDB,
 //! DataFusion or Spark: defects, condition index, component trends, growth
-//! curves, handback checks and the projection.
+//! curves, handback checks, the projection, next-state forecasts and Markov transitions.
 
 use std::fs::File;
 use std::path::Path;
@@ -12,6 +12,8 @@ use arrow_array::{
     UInt32Array, UInt64Array,
 };
 use parquet::arrow::ArrowWriter;
+use twinvault_diagnose::analytics::growth::Model;
+use twinvault_diagnose::analytics::next_state::NextStateForecast;
 use twinvault_diagnose::compliance::ComplianceReport;
 
 use super::svg::day;
@@ -30,6 +32,79 @@ fn floats(v: impl Iterator<Item = f64>) -> ArrayRef {
 
 fn dates<'a>(v: impl Iterator<Item = Option<&'a str>>) -> ArrayRef {
     Arc::new(Date32Array::from_iter(v.map(|d| d.and_then(date32))))
+}
+
+fn opt_floats(v: impl Iterator<Item = Option<f64>>) -> ArrayRef {
+    Arc::new(Float64Array::from_iter(v))
+}
+
+fn opt_strings<'a>(v: impl Iterator<Item = Option<&'a str>>) -> ArrayRef {
+    Arc::new(StringArray::from_iter(v))
+}
+
+/// When each open defect reaches its next condition state, one row per defect.
+fn forecasts(r: &ComplianceReport) -> anyhow::Result<RecordBatch> {
+    let f = &r.forecasts;
+    let state = |v: &dyn Fn(&NextStateForecast) -> u8| -> ArrayRef {
+        Arc::new(UInt32Array::from_iter_values(
+            f.iter().map(|x| u32::from(v(x))),
+        ))
+    };
+    Ok(RecordBatch::try_from_iter(vec![
+        (
+            "track_id",
+            Arc::new(UInt64Array::from_iter_values(f.iter().map(|x| x.track_id))) as ArrayRef,
+        ),
+        ("class", strings(f.iter().map(|x| x.class.as_str()))),
+        ("component", strings(f.iter().map(|x| x.component.as_str()))),
+        ("current_state", state(&|x| x.current_state)),
+        ("next_state", state(&|x| x.next_state)),
+        ("outlook", strings(f.iter().map(|x| x.outlook.as_str()))),
+        (
+            "measure",
+            opt_strings(f.iter().map(|x| x.measure.as_deref())),
+        ),
+        ("threshold", opt_floats(f.iter().map(|x| x.threshold))),
+        ("last_value", opt_floats(f.iter().map(|x| x.last_value))),
+        (
+            "model",
+            opt_strings(f.iter().map(|x| x.model.map(Model::as_str))),
+        ),
+        (
+            "rate_per_year",
+            opt_floats(f.iter().map(|x| x.rate_per_year)),
+        ),
+        ("predicted", dates(f.iter().map(|x| x.date.as_deref()))),
+        ("earliest", dates(f.iter().map(|x| x.earliest.as_deref()))),
+        ("latest", dates(f.iter().map(|x| x.latest.as_deref()))),
+    ])?)
+}
+
+/// Every element's transition matrix, one row per (from, to) state pair.
+fn transitions(r: &ComplianceReport) -> anyhow::Result<RecordBatch> {
+    let rows: Vec<(&str, usize, usize, f64)> = r
+        .handback
+        .transitions
+        .iter()
+        .flat_map(|m| {
+            m.matrix.iter().enumerate().flat_map(move |(i, row)| {
+                row.iter()
+                    .enumerate()
+                    .map(move |(j, &p)| (m.element.as_str(), i + 1, j + 1, p))
+            })
+        })
+        .collect();
+    let state = |pick: fn(&(&str, usize, usize, f64)) -> usize| -> ArrayRef {
+        Arc::new(UInt32Array::from_iter_values(
+            rows.iter().map(|x| pick(x) as u32),
+        ))
+    };
+    Ok(RecordBatch::try_from_iter(vec![
+        ("element_code", strings(rows.iter().map(|x| x.0))),
+        ("from_state", state(|x| x.1)),
+        ("to_state", state(|x| x.2)),
+        ("probability", floats(rows.iter().map(|x| x.3))),
+    ])?)
 }
 
 /// `(table name, batch)` for every table of `r`.
@@ -168,6 +243,8 @@ fn batches(r: &ComplianceReport) -> anyhow::Result<Vec<(&'static str, RecordBatc
         ("growth_curves", growth),
         ("handback_checks", handback),
         ("handback_projection", projection),
+        ("next_state_forecasts", forecasts(r)?),
+        ("markov_transitions", transitions(r)?),
     ])
 }
 

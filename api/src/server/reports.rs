@@ -5,19 +5,21 @@
 
 use serde_json::{Map, Value, json};
 use tonic::{Request, Response, Status};
+use twinvault_diagnose::analytics::growth::Model;
+use twinvault_diagnose::analytics::next_state::NextStateForecast;
 use twinvault_diagnose::compliance::ComplianceReport;
 use twinvault_diagnose::report::{DefectInput, ReportBackend, diagnose};
 use twinvault_schema::api::reports_server::Reports;
 use twinvault_schema::api::{
     Citation, ComplianceRequest, ComplianceResponse, ConditionIndexPoint, DefectComplianceRow,
-    DiagnosisRequest, DiagnosisResponse,
+    DiagnosisRequest, DiagnosisResponse, NextStateForecast as ForecastMessage,
 };
 use twinvault_store::StoreError;
 
-use super::Shared;
 use super::auth::{Action, Caller};
 use super::knowledge::class_name;
 use super::status::{blocking, from_command, from_diagnose, from_store, invalid, required};
+use super::{Shared, page};
 use crate::commands::report::{self as command, evaluate_compliance};
 
 #[derive(Debug, Clone)]
@@ -33,9 +35,45 @@ fn date<'a>(field: &str, value: &'a str) -> Result<Option<&'a str>, Status> {
     Ok(Some(value))
 }
 
-fn compliance_message(r: &ComplianceReport) -> Result<ComplianceResponse, Status> {
+fn forecast_message(f: &NextStateForecast) -> ForecastMessage {
     let text = |s: &Option<String>| s.clone().unwrap_or_default();
-    let defects = r.defects.iter().map(|d| DefectComplianceRow {
+    ForecastMessage {
+        track_id: f.track_id,
+        class: f.class.clone(),
+        component: f.component.clone(),
+        current_state: u32::from(f.current_state),
+        next_state: u32::from(f.next_state),
+        outlook: f.outlook.as_str().to_string(),
+        measure: text(&f.measure),
+        threshold: f.threshold,
+        last_value: f.last_value,
+        model: f.model.map(Model::as_str).unwrap_or_default().to_string(),
+        rate_per_year: f.rate_per_year,
+        predicted: text(&f.date),
+        earliest: text(&f.earliest),
+        latest: text(&f.latest),
+    }
+}
+
+/// One page of `r`: the defect rows after track `after` (in track order, as
+/// the report lists them) and their forecasts; report.json on the first page.
+fn compliance_message(
+    r: &ComplianceReport,
+    after: Option<u64>,
+    size: usize,
+) -> Result<ComplianceResponse, Status> {
+    let text = |s: &Option<String>| s.clone().unwrap_or_default();
+    let rest: Vec<_> = r
+        .defects
+        .iter()
+        .filter(|d| after.is_none_or(|a| d.track_id > a))
+        .collect();
+    let page = &rest[..rest.len().min(size)];
+    let next_page_token = match page.last() {
+        Some(last) if rest.len() > page.len() => page::encode(&last.track_id.to_string()),
+        _ => String::new(),
+    };
+    let defects = page.iter().map(|d| DefectComplianceRow {
         track_id: d.track_id,
         category: d.category.clone(),
         component: d.component.clone(),
@@ -47,6 +85,11 @@ fn compliance_message(r: &ComplianceReport) -> Result<ComplianceResponse, Status
         days_overdue: d.days_overdue,
         deduction: d.deduction,
     });
+    let forecasts = r
+        .forecasts
+        .iter()
+        .filter(|f| page.iter().any(|d| d.track_id == f.track_id))
+        .map(forecast_message);
     let condition = r.condition.iter().map(|p| ConditionIndexPoint {
         date: p.date.clone(),
         scope: p.scope.clone(),
@@ -54,6 +97,11 @@ fn compliance_message(r: &ComplianceReport) -> Result<ComplianceResponse, Status
         floor: p.floor,
         breached: p.breached,
     });
+    let report_json = if after.is_none() {
+        serde_json::to_string(r).map_err(|e| Status::internal(format!("report.json: {e}")))?
+    } else {
+        String::new()
+    };
     Ok(ComplianceResponse {
         asset: r.asset.clone(),
         concession: r.concession.clone(),
@@ -66,8 +114,9 @@ fn compliance_message(r: &ComplianceReport) -> Result<ComplianceResponse, Status
         condition: condition.collect(),
         floor_breaches: r.floor_breaches as u32,
         notes: r.notes.clone(),
-        report_json: serde_json::to_string(r)
-            .map_err(|e| Status::internal(format!("report.json: {e}")))?,
+        report_json,
+        forecasts: forecasts.collect(),
+        next_page_token,
     })
 }
 
@@ -121,6 +170,13 @@ impl Reports for ReportsService {
         required("asset", &req.asset)?;
         let (from, to) = (date("from", &req.from)?, date("to", &req.to)?);
         let (from, to) = (from.map(str::to_string), to.map(str::to_string));
+        let after = page::decode(&req.page_token)?
+            .map(|c| {
+                c.parse::<u64>()
+                    .map_err(|_| invalid("page_token", "not a token of this API"))
+            })
+            .transpose()?;
+        let size = page::size(req.page_size);
         let store = self.0.store.clone();
         blocking(move || {
             let asset = caller.asset(&store, &req.asset, Action::Read)?;
@@ -144,7 +200,7 @@ impl Reports for ReportsService {
                 },
             )
             .map_err(from_command)?;
-            compliance_message(&report).map(Response::new)
+            compliance_message(&report, after, size).map(Response::new)
         })
         .await
     }

@@ -1,6 +1,7 @@
 //! What the Reports tests add to the fixture: requirements for both concessions
-//! and `culvert-n`'s two epochs with a CS3 crack that stays unrepaired, so its
-//! compliance has one overdue defect with a deduction worked out by hand.
+//! and `culvert-n`'s two epochs with a CS3 crack that stays unrepaired and
+//! widens, so its compliance has one overdue defect with a deduction and a
+//! next-state date worked out by hand, beside a spall outside the contract.
 
 use twinvault_diagnose::compliance::spec::ConcessionSpec;
 use twinvault_schema::api::{DiagnosisRequest, SearchRequest};
@@ -19,6 +20,13 @@ pub const EPOCHS: [&str; 2] = ["2027-01-01", "2027-03-01"];
 pub const DEADLINE: &str = "2027-01-29";
 pub const DAYS_OVERDUE: i64 = 31;
 pub const DEDUCTION: f64 = 46_500.0;
+/// The crack's width at each epoch: 0.2 mm in 59 days, 1.2381 mm a year.
+pub const WIDTHS_MM: [f64; 2] = [0.6, 0.8];
+/// 0.8 → 1.27 mm (MBEI 1130's CS3 bound) at that rate: 0.3796 years, 138.65
+/// days after 2027-03-01, rounded to the day.
+pub const CS3_ON: &str = "2027-07-18";
+/// A spall on the barrel at the second epoch (spalling is not in the contract).
+pub const SPALL: u64 = 10;
 
 fn spec(id: &str) -> String {
     format!(
@@ -38,7 +46,7 @@ pub fn seed(f: &Fixture) {
         f.store.put_concession(&concession, "setup").unwrap();
     }
     let mut parent: Option<ObjectRef> = None;
-    for date in EPOCHS {
+    for (date, width) in EPOCHS.into_iter().zip(WIDTHS_MM) {
         let epoch = Epoch {
             date: date.into(),
             ..Default::default()
@@ -50,7 +58,7 @@ pub fn seed(f: &Fixture) {
             component_id: "barrel".into(),
             measurement: Some(Measurement {
                 length_mm: 400.0,
-                max_width_mm: 0.6,
+                max_width_mm: width,
                 condition_state: 3,
                 ..Default::default()
             }),
@@ -68,12 +76,32 @@ pub fn seed(f: &Fixture) {
                 branch: Some("main"),
                 defects: Some(DefectSet {
                     epoch_date: date.into(),
-                    defects: vec![crack],
+                    defects: if date == EPOCHS[1] {
+                        vec![crack, spall()]
+                    } else {
+                        vec![crack]
+                    },
                 }),
                 actor: "setup",
             })
             .unwrap();
         parent = Some(committed.id.to_ref());
+    }
+}
+
+fn spall() -> Defect {
+    Defect {
+        track_id: SPALL,
+        class: DefectClass::Spalling as i32,
+        component_id: "barrel".into(),
+        measurement: Some(Measurement {
+            length_mm: 120.0,
+            depth_mm: 15.0,
+            area_m2: 0.01,
+            condition_state: 2,
+            ..Default::default()
+        }),
+        ..Default::default()
     }
 }
 

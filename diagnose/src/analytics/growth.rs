@@ -28,6 +28,16 @@ pub enum Model {
     Exponential,
 }
 
+impl Model {
+    /// As tables and messages spell it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Model::Linear => "linear",
+            Model::Exponential => "exponential",
+        }
+    }
+}
+
 /// Both fits of one series and the choice between them.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct GrowthFit {

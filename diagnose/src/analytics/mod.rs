@@ -35,6 +35,7 @@
 pub mod condition_index;
 pub mod growth;
 pub mod markov;
+pub mod next_state;
 pub mod records;
 mod stats;
 
@@ -42,6 +43,8 @@ mod stats;
 mod condition_index_tests;
 #[cfg(test)]
 mod growth_tests;
+#[cfg(test)]
+mod next_state_tests;
 
 pub use stats::{LineFit, t_quantile_975};
 

@@ -23,14 +23,20 @@ pub enum Status {
 }
 
 impl Status {
+    /// As report.json, the Parquet tables and the API spell it.
     pub fn as_str(self) -> &'static str {
         match self {
-            Status::RectifiedInTime => "rectified in time",
-            Status::RectifiedLate => "rectified late",
+            Status::RectifiedInTime => "rectified_in_time",
+            Status::RectifiedLate => "rectified_late",
             Status::Overdue => "overdue",
             Status::Open => "open",
-            Status::NotContractual => "not contractual",
+            Status::NotContractual => "not_contractual",
         }
+    }
+
+    /// As a person reads it.
+    pub fn label(self) -> String {
+        self.as_str().replace('_', " ")
     }
 }
 

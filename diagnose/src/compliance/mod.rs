@@ -39,6 +39,7 @@ use serde::{Deserialize, Serialize};
 use twinvault_schema::record::{Component, Concession, DefectTrack};
 
 use crate::analytics::condition_index::HealthWeights;
+use crate::analytics::next_state::NextStateForecast;
 use crate::{Error, Result};
 
 pub use condition::ConditionPoint;
@@ -97,6 +98,8 @@ pub struct ComplianceReport {
     pub total_deduction: f64,
     pub trends: Vec<TrendPoint>,
     pub growth: Vec<GrowthCurve>,
+    /// When each defect still open at `to` reaches its next condition state.
+    pub forecasts: Vec<NextStateForecast>,
     pub condition: Vec<ConditionPoint>,
     /// Condition points below their floor.
     pub floor_breaches: usize,
@@ -168,6 +171,7 @@ pub fn evaluate(input: &ComplianceInput<'_>, opts: &ComplianceOptions) -> Result
         daily_availability_charge: c.daily_availability_charge,
         trends: trends::component_trends(input.tracks, &epochs),
         growth: trends::growth_curves(input.tracks, &epochs),
+        forecasts: trends::forecasts(input, &defects)?,
         floor_breaches: condition.iter().filter(|p| p.breached).count(),
         epochs,
         defects,

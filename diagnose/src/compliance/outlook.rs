@@ -50,6 +50,8 @@ pub struct HandbackOutlook {
     /// The epoch the projection starts from.
     pub basis_date: Option<String>,
     pub markov_period_years: f64,
+    /// Each element's chain, estimated from the tracks up to the basis epoch.
+    pub transitions: Vec<TransitionModel>,
     pub projection: Vec<ProjectedPoint>,
     pub checks: Vec<HandbackCheck>,
 }
@@ -153,6 +155,7 @@ pub(super) fn project(
         handback_date: c.end_date.clone(),
         basis_date: past.last().map(|e| e.to_string()),
         markov_period_years: period,
+        transitions: Vec::new(),
         projection: Vec::new(),
         checks: Vec::new(),
     };
@@ -186,6 +189,7 @@ pub(super) fn project(
         }
     };
     if let Some(p) = &projector {
+        outlook.transitions = p.models.values().cloned().collect();
         let horizon = targets.iter().map(|t| t.2).fold(handback, f64::max);
         let mut at: Vec<f64> = (0..)
             .map(|i| p.basis + i as f64)

@@ -6,6 +6,7 @@ use twinvault_schema::record::{
 };
 
 use super::*;
+use crate::analytics::next_state::Outlook;
 
 pub(super) fn requirement(
     category: &str,
@@ -176,6 +177,14 @@ fn deadlines_rectification_and_deductions() {
         (Status::NotContractual, None)
     );
     assert_eq!(r.total_deduction, 156_000.0);
+    // Forecasts: only defects open at `to`. The crack was measured without a
+    // width (0 mm throughout): CS1 by width and not widening.
+    let open: Vec<(u64, Outlook)> = r
+        .forecasts
+        .iter()
+        .map(|f| (f.track_id, f.outlook))
+        .collect();
+    assert_eq!(open, [(1, Outlook::NotGrowing)]);
 }
 
 #[test]

@@ -8,8 +8,12 @@ use serde::{Deserialize, Serialize};
 use twinvault_schema::labels::defect_class;
 use twinvault_schema::record::{DefectClass, DefectTrack};
 
+use super::{ComplianceInput, DefectCompliance};
+use crate::Result;
 use crate::analytics::date_of;
 use crate::analytics::growth::{self, Model, Quantity};
+use crate::analytics::next_state::{self, NextStateForecast};
+use crate::rate::{material_and_element, table};
 
 /// One component at one epoch.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -128,4 +132,26 @@ pub(super) fn growth_curves(tracks: &[DefectTrack], epochs: &[String]) -> Vec<Gr
         });
     }
     out
+}
+
+/// The next-state forecast of every defect of `defects` still open at the
+/// period's end, from its measurements up to then, in track order.
+pub(super) fn forecasts(
+    input: &ComplianceInput<'_>,
+    defects: &[DefectCompliance],
+) -> Result<Vec<NextStateForecast>> {
+    let mut out = Vec::new();
+    for d in defects.iter().filter(|d| d.rectified_on.is_none()) {
+        let Some(track) = input.tracks.iter().find(|t| t.id == d.track_id) else {
+            continue;
+        };
+        let mut upto = track.clone();
+        upto.measurements
+            .retain(|m| m.epoch_date.as_str() <= input.to);
+        let (material, element) = material_and_element(input.components, &track.component_id);
+        if let Some(f) = next_state::forecast(table(), &upto, &material, element)? {
+            out.push(f);
+        }
+    }
+    Ok(out)
 }

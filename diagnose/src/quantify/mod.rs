@@ -95,6 +95,8 @@ pub struct DefectMeasurement {
     pub volume_m3: f64,
     /// The instance reaches the image edge, so it may be cut off.
     pub touches_border: bool,
+    /// Its pixels' box in the frame: x0, y0, x1, y1 (exclusive), for crops.
+    pub pixel_box: [usize; 4],
     /// How the widths were found: `photometric` (cracks, with the frame's image)
     /// or `mask` (distance transform × footprint: whole pixels).
     pub width_method: &'static str,
@@ -179,8 +181,18 @@ pub fn measure_region<C: ComponentLookup + ?Sized>(
             bbox_max[k] = bbox_max[k].max(p[k]);
         }
     }
-    let touches_border = (0..w * h)
-        .any(|p| region[p] && (p % w == 0 || p % w == w - 1 || p / w == 0 || p / w == h - 1));
+    let mut pixel_box = [w, h, 0, 0];
+    for p in (0..w * h).filter(|&p| region[p]) {
+        let (x, y) = (p % w, p / w);
+        pixel_box = [
+            pixel_box[0].min(x),
+            pixel_box[1].min(y),
+            pixel_box[2].max(x + 1),
+            pixel_box[3].max(y + 1),
+        ];
+    }
+    let touches_border =
+        pixel_box[0] == 0 || pixel_box[1] == 0 || pixel_box[2] == w || pixel_box[3] == h;
     let mut m = DefectMeasurement {
         instance,
         class,
@@ -196,6 +208,7 @@ pub fn measure_region<C: ComponentLookup + ?Sized>(
         depth_mm: 0.0,
         volume_m3: 0.0,
         touches_border,
+        pixel_box,
         width_method: "mask",
         mask_max_width_mm: 0.0,
         mask_mean_width_mm: 0.0,

@@ -11,6 +11,7 @@ mod case;
 pub mod provisions;
 
 use serde::Serialize;
+use twinvault_schema::record::Component;
 
 pub use case::{CASE_CLASSES, Case, MATERIALS};
 pub use provisions::{CategoryRequirement, Provision, ProvisionTable, Rule, table};
@@ -81,9 +82,8 @@ pub fn rate_with(
         .iter()
         .filter(|p| p.applies(class, material, case.element))
         .collect();
-    let defect = applicable
-        .iter()
-        .find(|p| !p.rules.is_empty())
+    let defect = table
+        .defect_provision(class, material, case.element)
         .ok_or_else(|| {
             Error::invalid(
                 "case",
@@ -141,6 +141,17 @@ pub fn rate_with(
         response_days: period.map(|r| r.response_days).filter(|&d| d > 0),
         governed_by: governed_by.to_string(),
     })
+}
+
+/// The material (as [`MATERIALS`] spell it; reinforced concrete when not
+/// recorded or not one of them) and AASHTO element number of component `id`.
+pub fn material_and_element(components: &[Component], id: &str) -> (String, Option<u32>) {
+    let c = components.iter().find(|c| c.id == id);
+    let material = c
+        .map(|c| c.material.trim().replace([' ', '-'], "_").to_lowercase())
+        .filter(|m| MATERIALS.contains(&m.as_str()))
+        .unwrap_or_else(|| "reinforced_concrete".into());
+    (material, c.and_then(|c| c.element_code.parse().ok()))
 }
 
 /// The requirement that governs a CS `cs` defect of `class`: of those for the

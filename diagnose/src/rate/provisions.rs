@@ -137,6 +137,21 @@ pub fn table() -> &'static ProvisionTable {
     T.get_or_init(|| parse(TABLE).expect("diagnose/data/provisions.json is valid"))
 }
 
+impl ProvisionTable {
+    /// The provision that grades a defect of `class` in `material` on `element`:
+    /// the first applicable one with condition-state rules.
+    pub fn defect_provision(
+        &self,
+        class: &str,
+        material: &str,
+        element: Option<u32>,
+    ) -> Option<&Provision> {
+        self.provisions
+            .iter()
+            .find(|p| !p.rules.is_empty() && p.applies(class, material, element))
+    }
+}
+
 /// Parses a provision table (the compiled-in one, or a replacement).
 pub fn parse(text: &str) -> Result<ProvisionTable> {
     serde_json::from_str(text)

@@ -35,6 +35,42 @@ pub struct ImagePart {
     pub bytes: Vec<u8>,
 }
 
+impl ImagePart {
+    /// The defect's pixel box of `image` grown by `margin` pixels on each side
+    /// (clipped to the frame), as PNG: what the model sees of the defect.
+    pub fn png_crop(image: &image::RgbImage, pixel_box: [usize; 4], margin: usize) -> Result<Self> {
+        let (w, h) = (image.width() as usize, image.height() as usize);
+        let [x0, y0, x1, y1] = pixel_box;
+        let (x0, y0) = (x0.saturating_sub(margin), y0.saturating_sub(margin));
+        let (x1, y1) = ((x1 + margin).min(w), (y1 + margin).min(h));
+        if x1 <= x0 || y1 <= y0 {
+            return Err(Error::invalid(
+                "defect",
+                "pixel_box",
+                format!("{pixel_box:?} lies outside the {w}×{h} frame"),
+            ));
+        }
+        let crop = image::imageops::crop_imm(
+            image,
+            x0 as u32,
+            y0 as u32,
+            (x1 - x0) as u32,
+            (y1 - y0) as u32,
+        )
+        .to_image();
+        let mut bytes = Vec::new();
+        crop.write_to(
+            &mut std::io::Cursor::new(&mut bytes),
+            image::ImageFormat::Png,
+        )
+        .map_err(|e| Error::invalid("defect", "image", format!("PNG encoding: {e}")))?;
+        Ok(ImagePart {
+            mime: "image/png".into(),
+            bytes,
+        })
+    }
+}
+
 fn backend(reason: impl Into<String>) -> Error {
     Error::Backend {
         backend: "openai-compatible chat".into(),
