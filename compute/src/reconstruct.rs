@@ -153,7 +153,7 @@ pub fn prepare_views(inputs: &[InputView], options: &ReconstructOptions) -> Vec<
 /// Plane-sweeps every view against the others on the processed luminance
 /// (the enhanced image carries the weak texture the matcher needs).
 fn add_stereo_depths(views: &mut [TrainView], config: &StereoConfig, bounds: &[[f64; 3]; 2]) {
-    let range = |ray: &Ray| ray_box(bounds, ray);
+    let range = |_: usize, ray: &Ray| ray_box(bounds, ray);
     let depths: Vec<Vec<StereoDepth>> = {
         let stereo: Vec<StereoView<'_>> = views
             .iter()

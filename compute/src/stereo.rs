@@ -65,11 +65,15 @@ pub struct StereoDepth {
     pub ncc: f32,
 }
 
-/// Depths for the lattice pixels of `views[reference]` inside `range(ray)`.
+/// The distances along a pixel's ray to sweep (`None` skips the pixel): the
+/// scene's box, or a band around a reference surface.
+pub type SweepRange<'a> = dyn Fn(usize, &crate::field::Ray) -> Option<(f32, f32)> + Sync + 'a;
+
+/// Depths for the lattice pixels of `views[reference]` inside `range(pixel, ray)`.
 pub fn plane_sweep(
     views: &[StereoView<'_>],
     reference: usize,
-    range: &(dyn Fn(&crate::field::Ray) -> Option<(f32, f32)> + Sync),
+    range: &SweepRange<'_>,
     config: &StereoConfig,
 ) -> Vec<StereoDepth> {
     let r = &views[reference];
@@ -108,7 +112,7 @@ pub fn plane_sweep(
                 return None;
             }
             let ray = cam.ray(x as usize, y as usize);
-            let (t0, t1) = range(&ray)?;
+            let (t0, t1) = range(pixel, &ray)?;
             let (t0, t1) = (t0.max(config.near), t1);
             if t1 <= t0 {
                 return None;

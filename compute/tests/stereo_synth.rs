@@ -36,7 +36,7 @@ fn cross_checked_stereo_depths_on_the_synthetic_bridge_are_within_a_few_percent(
         .zip(&lumas)
         .map(|(c, l)| StereoView { camera: c, luma: l })
         .collect();
-    let range = |_: &Ray| Some((1.0f32, 40.0f32));
+    let range = |_: usize, _: &Ray| Some((1.0f32, 40.0f32));
     let sc = StereoConfig::default();
     let raw: Vec<_> = (0..views.len())
         .map(|r| plane_sweep(&views, r, &range, &sc))

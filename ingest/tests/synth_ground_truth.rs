@@ -453,3 +453,28 @@ fn the_epoch_reader_takes_a_synthetic_epoch_with_its_prior() {
         assert_eq!(f.reference_pose, Some(truth[i]));
     }
 }
+
+#[test]
+fn reference_depth_is_the_first_surface_and_differs_only_in_cavities() {
+    assert!(!epoch(0).join("gt/reference_depth").exists());
+    for &m in &EPOCHS[1..] {
+        let (_, inst) = instance_ids(m, VIEWS);
+        let file = format!("frame_{VIEWS:03}.npy");
+        let (h, w, now) = read_npy(&epoch(m).join("gt/depth").join(&file));
+        let (rh, rw, reference) = read_npy(&epoch(m).join("gt/reference_depth").join(&file));
+        assert_eq!((rh, rw), (h, w));
+        // Cracks are paint on the surface: only the spall (4) and its bar (5) move it.
+        let moved: Vec<usize> = (0..h * w)
+            .filter(|&i| (now[i] - reference[i]).abs() > 1e-4)
+            .collect();
+        assert!(moved.iter().all(|&i| matches!(inst[i], 4 | 5)), "month {m}");
+        assert_eq!(
+            !moved.is_empty(),
+            m >= 6,
+            "month {m}: {} moved",
+            moved.len()
+        );
+        // A cavity lies behind the first surface.
+        assert!(moved.iter().all(|&i| now[i] > reference[i]), "month {m}");
+    }
+}

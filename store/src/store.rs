@@ -40,14 +40,14 @@ pub(crate) struct Trees {
 
 impl Trees {
     fn open(path: &Path) -> Result<Self> {
-        let db = sled::Config::new()
+        let config = sled::Config::new()
             .path(path)
             .mode(sled::Mode::LowSpace)
             .cache_capacity(index_cache_bytes())
             // Every write path flushes itself before returning; a background
             // flusher would only add fsyncs that collide with theirs.
-            .flush_every_ms(None)
-            .open()?;
+            .flush_every_ms(None);
+        let db = open_waiting_for_lock(&config)?;
         let t = |name: &str| db.open_tree(name);
         Ok(Self {
             meta: t("meta")?,
@@ -66,6 +66,27 @@ impl Trees {
             tokens: t("tokens")?,
             db,
         })
+    }
+}
+
+/// How long opening waits for the index lock: a store dropped in this process
+/// releases it only once sled's deferred cleanup has run, a moment later.
+const LOCK_WAIT: std::time::Duration = std::time::Duration::from_secs(2);
+
+/// Opens the index, retrying while its file lock is held; then the error says
+/// another process has the store open.
+fn open_waiting_for_lock(config: &sled::Config) -> Result<sled::Db> {
+    let start = std::time::Instant::now();
+    loop {
+        match config.open() {
+            Err(sled::Error::Io(e))
+                if e.to_string().contains("could not acquire lock")
+                    && start.elapsed() < LOCK_WAIT =>
+            {
+                std::thread::sleep(std::time::Duration::from_millis(20));
+            }
+            other => return Ok(other?),
+        }
     }
 }
 

@@ -15,6 +15,7 @@
 //! OUT/epoch_MM/images/frame_NNN.png    8-bit sRGB
 //! OUT/epoch_MM/gt/depth/frame_NNN.npy  float32 HxW z-depth (m), 0 = no hit
 //! OUT/epoch_MM/gt/change/frame_NNN.png 255 where the surface changed since the first epoch
+//! OUT/epoch_MM/gt/reference_depth/frame_NNN.npy  the first epoch's surface from this pose (later epochs)
 //! OUT/epoch_MM/gt/instances/frame_NNN.png  16-bit defect instance id, 0 = none
 //! OUT/epoch_MM/gt/points.ply           surface samples of the true geometry, with normals
 //! OUT/epoch_MM/gt/defects.json         per defect: class, component, length/width/area/depth
@@ -356,6 +357,9 @@ fn render_epochs<'a>(
         for sub in ["images", "gt/depth", "gt/change", "gt/instances"] {
             mkdir(&dir.join(sub))?;
         }
+        if e > 0 {
+            mkdir(&dir.join("gt/reference_depth"))?;
+        }
         let cams: Vec<Camera> = (p.shots.iter().enumerate())
             .map(|(i, s)| camera::flown(s, seed, month, i))
             .collect();
@@ -369,11 +373,24 @@ fn render_epochs<'a>(
             seed,
             roi: p.def.roi,
         };
+        // The first epoch's surface seen from this epoch's poses: what a
+        // perfect reference twin gives the change detector to compare against.
+        let first = render::RenderCtx {
+            now: &p.states[0],
+            ..ctx
+        };
         let mut seen = BTreeSet::new();
         for (i, cam) in cams.iter().enumerate() {
             let mut f = render::render(&ctx, cam, i);
             seen.append(&mut f.cells);
             let (dir, name) = (dir.clone(), names[i].clone());
+            if e > 0 {
+                let reference = render::render(&first, cam, i).depth;
+                let path = dir.join("gt/reference_depth").join(format!("{name}.npy"));
+                send(Box::new(move || {
+                    files::write_depth(&path, &reference, w, h)
+                }))?;
+            }
             send(Box::new(move || files::write_frame(&dir, &name, &f, w, h)))?;
             progress(SynthProgress {
                 epoch_index: e,

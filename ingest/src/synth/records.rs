@@ -150,6 +150,7 @@ struct Conventions {
     depth: &'static str,
     instances: &'static str,
     change: &'static str,
+    reference_depth: &'static str,
     points: &'static str,
     prior: &'static str,
 }
@@ -161,6 +162,7 @@ const CONVENTIONS: Conventions = Conventions {
     depth: "gt/depth/<frame>.npy: float32 HxW z-depth along the camera's viewing axis in metres; 0 where the ray leaves the scene",
     instances: "gt/instances/<frame>.png: 16-bit defect instance id, 0 = none; ids are the same in every epoch; a crack labels every pixel whose footprint it touches",
     change: "gt/change/<frame>.png: 255 where the surface seen differs from the first epoch (any crack growth or widening, new cavity, deeper or wider cavity, newly exposed bar), else 0",
+    reference_depth: "gt/reference_depth/<frame>.npy (every epoch after the first): float32 HxW z-depth of the first epoch's surface seen from this epoch's true pose; where it differs from gt/depth the geometry changed",
     points: "gt/points.ply: surface samples of the epoch's true geometry (lattice at point_spacing on every 0.5 m surface cell a frame saw, plus its neighbours; cavities and exposed bars at 5 mm), with outward normals",
     prior: "transforms_prior.json: the same frames with the poses a GPS/IMU would give: 0.1-0.3 m and 1-2 degrees off",
 };
