@@ -100,9 +100,57 @@ fn segment_writes_one_mask_per_image_and_onnx_is_not_built() {
         b.pixels().all(|p| p[0] == 0),
         "a blank image has an empty mask"
     );
-    let err = one_line_error(&twinvault(
+    let onnx = dir.path().join("onnx");
+    let out = twinvault(
         dir.path(),
-        &["segment", "--images", i, "--out", m, "--backend", "onnx"],
-    ));
-    assert!(err.contains("not built yet"), "{err}");
+        &[
+            "segment",
+            "--images",
+            i,
+            "--out",
+            onnx.to_str().unwrap(),
+            "--backend",
+            "onnx",
+        ],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let b = image::open(onnx.join("b.png")).unwrap().to_luma8();
+    assert_eq!(b.dimensions(), (96, 64));
+}
+
+#[test]
+fn segment_onnx_names_the_missing_model_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let images = dir.path().join("images");
+    std::fs::create_dir_all(&images).unwrap();
+    image::RgbImage::from_pixel(40, 30, image::Rgb([150, 148, 140]))
+        .save(images.join("a.png"))
+        .unwrap();
+    // A model folder with the manifest but not the model it lists.
+    let models = dir.path().join("models");
+    std::fs::create_dir_all(&models).unwrap();
+    std::fs::copy(
+        Path::new(twinvault_diagnose::segment::MODEL_DIR).join("MANIFEST.json"),
+        models.join("MANIFEST.json"),
+    )
+    .unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_twinvault"))
+        .arg("--store")
+        .arg(dir.path().join("store"))
+        .args(["segment", "--images", images.to_str().unwrap(), "--out"])
+        .arg(dir.path().join("masks"))
+        .args(["--backend", "onnx"])
+        .env("TWINVAULT_CRACK_MODEL_DIR", &models)
+        .output()
+        .unwrap();
+    let err = one_line_error(&out);
+    let missing = models.join(twinvault_diagnose::segment::FINAL_MODEL);
+    assert!(
+        err.contains(&missing.display().to_string()) && err.contains("train_crack_model.py"),
+        "{err}"
+    );
 }

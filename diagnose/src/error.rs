@@ -22,9 +22,9 @@ pub enum Error {
         field: String,
         reason: String,
     },
-    /// A report or retrieval backend (a chat endpoint, the embedding model and
+    /// A report, retrieval or segmentation backend (a chat endpoint, a model on
     /// ONNX Runtime) is missing, failed or answered something unusable.
-    #[error("report backend {backend}: {reason}")]
+    #[error("backend {backend}: {reason}")]
     Backend { backend: String, reason: String },
     /// A backend or feature that this build does not have yet.
     #[error("{what} is not built yet: {hint}")]

@@ -1,7 +1,8 @@
 //! Defect segmentation, 3-D quantification, tracking across epochs, rating rules,
 //! retrieval of code provisions, and report writing and verification.
 //!
-//! This slice holds the classical segmenter (`segment`), the measurement of masks
+//! This slice holds the segmenters (`segment`: classical filters, and a crack
+//! U-Net trained on CrackForest run through ONNX Runtime), the measurement of masks
 //! in 3-D (`quantify`), the association of defects over epochs (`track`), the
 //! rating of one measured defect against provisions held as data (`rate`), the
 //! project's knowledge base (`knowledge`) and its retrievers (`retrieve`: exact
@@ -22,6 +23,7 @@ pub mod compliance;
 mod error;
 pub mod knowledge;
 pub mod metrics;
+mod onnx_runtime;
 pub mod quantify;
 pub mod raster;
 pub mod rate;

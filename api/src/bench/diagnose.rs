@@ -3,7 +3,8 @@
 //! rating accuracy (semantic matching) and citation accuracy for the rule
 //! template without retrieval, retrieval without the 3-D geometry, and the full
 //! grounded chain (before and after the verifier); the share of citations the
-//! verifier confirmed as written; and report time per defect.
+//! verifier confirmed as written; and report time per defect. Cracks on real
+//! images (CrackForest cross-validation) are in `segment_cv`.
 
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -89,7 +90,7 @@ pub fn run(cases_file: Option<&Path>, out: Output) -> anyhow::Result<()> {
     let full_row = &rows[3].0;
     let verifiable = verified as f64 / checked.max(1) as f64;
     let p50 = quantile_ms(&full_t, 0.5);
-    let report = json!({
+    let mut report = json!({
         "cases": cases.len(),
         "retriever": retriever.name(),
         "top_k": {"provisions": 5, "cases": 3},
@@ -106,6 +107,8 @@ pub fn run(cases_file: Option<&Path>, out: Output) -> anyhow::Result<()> {
             "report_ms": p50 <= 50.0,
         },
     });
+    // Cracks on real images: the CrackForest cross-validation's keys.
+    super::segment_cv::add_keys(&mut report)?;
     out.emit(&report, |r| {
         let mut s = format!("Table 4 on {} report cases (retriever {}):\n", r["cases"], r["retriever"].as_str().unwrap_or(""));
         for row in r["rows"].as_array().into_iter().flatten() {
@@ -120,5 +123,6 @@ pub fn run(cases_file: Option<&Path>, out: Output) -> anyhow::Result<()> {
             );
         }
         s + &format!("  citations verifiable as written: {:.1} %", 100.0 * verifiable)
+            + &super::segment_cv::summary(r)
     })
 }

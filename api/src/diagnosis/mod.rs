@@ -25,9 +25,9 @@ use twinvault_store::Store;
 pub use association::months;
 pub use frames::{EpochFrame, load_frames, scene_components};
 
-/// What the segmentation says of its backends (the ONNX one has no model yet).
-pub const SEGMENTATION_NOTE: &str =
-    "classical backend (ridge filter + hysteresis, depth cues); the onnx backend is not built yet";
+/// What the segmentation says of its backends (the job runs the classical one).
+pub const SEGMENTATION_NOTE: &str = "classical backend (ridge filter + hysteresis, depth cues); \
+     the onnx crack model runs in `twinvault segment --backend onnx`";
 
 /// One diagnosis run.
 #[derive(Debug, Clone, Copy)]

@@ -11,8 +11,8 @@ use ort::session::Session;
 use ort::value::Tensor;
 use tokenizers::{PaddingParams, PaddingStrategy, Tokenizer, TruncationParams};
 
-use super::onnx_runtime::{backend_error, environment};
-use crate::Result;
+use crate::onnx_runtime::environment;
+use crate::{Error, Result};
 
 /// Tokens per text at most (sentence-transformers' `max_seq_length` for this model).
 pub const MAX_TOKENS: usize = 256;
@@ -22,6 +22,13 @@ pub const MAX_TOKENS: usize = 256;
 const BATCH: usize = 1;
 /// The model's files in the source tree.
 pub const MODEL_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/models/minilm");
+
+/// What this backend's errors are reported as.
+const BACKEND: &str = "embedding (all-MiniLM-L6-v2 on ONNX Runtime)";
+
+fn backend_error(reason: impl Into<String>) -> Error {
+    crate::onnx_runtime::backend_error(BACKEND, reason)
+}
 
 /// all-MiniLM-L6-v2 ready to embed text.
 pub struct MiniLmEmbedder {
@@ -72,7 +79,7 @@ impl MiniLmEmbedder {
             strategy: PaddingStrategy::BatchLongest,
             ..PaddingParams::default()
         }));
-        let env = environment()?;
+        let env = environment(BACKEND)?;
         let session = Session::builder(env)
             .and_then(|mut b| b.commit_from_file(&model))
             .map_err(|e| backend_error(format!("{}: {e}", model.display())))?;

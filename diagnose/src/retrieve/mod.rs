@@ -9,13 +9,12 @@
 mod bm25;
 mod embed;
 mod hybrid;
-mod onnx_runtime;
 mod vector;
 
+pub use crate::onnx_runtime::{ONNXRUNTIME_WHEEL, library_in_venv, library_path};
 pub use bm25::Bm25Retriever;
 pub use embed::{MAX_TOKENS, MODEL_DIR, MiniLmEmbedder, cosine, normalise};
 pub use hybrid::{HybridRetriever, RRF_K, reciprocal_rank_fusion};
-pub use onnx_runtime::{ONNXRUNTIME_WHEEL, library_in_venv, library_path};
 pub use vector::{EmbeddingRetriever, entry_text};
 
 use crate::Result;

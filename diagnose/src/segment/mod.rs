@@ -1,8 +1,11 @@
-//! Defect segmentation behind one trait. Masks are 8-bit, 255 = defect. The
-//! classical backend is built; the ONNX backend arrives with its model.
+//! Defect segmentation behind one trait. Masks are 8-bit, 255 = defect. Two
+//! backends: the dependency-free classical filters, and a crack U-Net trained on
+//! CrackForest run through ONNX Runtime (spalls from the classical cues).
 
 mod classical;
 pub mod eval;
+mod manifest;
+mod onnx;
 pub mod ridge;
 pub mod spall;
 
@@ -11,6 +14,10 @@ use std::path::{Path, PathBuf};
 use image::RgbImage;
 
 pub use classical::{ClassicalSegmenter, CrackParams, hysteresis};
+pub use manifest::{
+    CrackManifest, FINAL_MODEL, InputSpec, MODEL_DIR, ModelEntry, Normalisation, OutputSpec,
+};
+pub use onnx::OnnxSegmenter;
 pub use spall::SpallParams;
 
 use crate::raster::Mask;
@@ -72,10 +79,7 @@ impl std::str::FromStr for Backend {
 pub fn segmenter(backend: Backend) -> Result<Box<dyn Segmenter>> {
     match backend {
         Backend::Classical => Ok(Box::new(ClassicalSegmenter::default())),
-        Backend::Onnx => Err(Error::NotBuilt {
-            what: "the onnx segmentation backend".into(),
-            hint: "use --backend classical".into(),
-        }),
+        Backend::Onnx => Ok(Box::new(OnnxSegmenter::builtin()?)),
     }
 }
 

@@ -1,4 +1,5 @@
-//! Finding and loading ONNX Runtime at run time. `ort` is built with
+//! Finding and loading ONNX Runtime at run time, for every model the crate runs
+//! (the MiniLM embedder, the crack segmenter). `ort` is built with
 //! `load-dynamic`, so nothing is downloaded or linked at build time: the library
 //! is the official `onnxruntime==1.31.1` wheel's `libonnxruntime.so.1.*`, named by
 //! `ORT_DYLIB_PATH` or found in the project venv that `tools/setup.sh` makes.
@@ -17,10 +18,10 @@ pub const ONNXRUNTIME_WHEEL: &str = "onnxruntime==1.31.1";
 const FIX: &str = "run `bash tools/setup.sh` (installs onnxruntime==1.31.1 into ~/.cache/twinvault-venv) \
                    or set ORT_DYLIB_PATH to a libonnxruntime.so of version 1.31 or newer";
 
-/// The error of the embedding backend with `reason`.
-pub(crate) fn backend_error(reason: impl Into<String>) -> Error {
+/// The error of `backend` (a model on ONNX Runtime) with `reason`.
+pub(crate) fn backend_error(backend: &str, reason: impl Into<String>) -> Error {
     Error::Backend {
-        backend: "embedding (all-MiniLM-L6-v2 on ONNX Runtime)".into(),
+        backend: backend.into(),
         reason: reason.into(),
     }
 }
@@ -60,7 +61,7 @@ pub fn library_in_venv(venv: &Path) -> Option<PathBuf> {
 
 /// Where ONNX Runtime is: `ORT_DYLIB_PATH`, else the project venv's wheel.
 pub fn library_path() -> Result<PathBuf> {
-    find_library().map_err(backend_error)
+    find_library().map_err(|e| backend_error("ONNX Runtime", e))
 }
 
 /// [`library_path`], or why there is none.
@@ -88,8 +89,9 @@ fn find_library() -> std::result::Result<PathBuf, String> {
     })
 }
 
-/// The process's one ONNX Runtime environment (`ort` allows one), loaded on first use.
-pub(crate) fn environment() -> Result<&'static Environment> {
+/// The process's one ONNX Runtime environment (`ort` allows one), loaded on first
+/// use; a failure is reported as `backend`'s.
+pub(crate) fn environment(backend: &str) -> Result<&'static Environment> {
     static ENV: OnceLock<std::result::Result<Environment, String>> = OnceLock::new();
     let env = ENV.get_or_init(|| {
         let path = find_library()?;
@@ -100,7 +102,7 @@ pub(crate) fn environment() -> Result<&'static Environment> {
             .build()
             .map_err(|e| format!("starting ONNX Runtime from {}: {e}", path.display()))
     });
-    env.as_ref().map_err(|e| backend_error(e.clone()))
+    env.as_ref().map_err(|e| backend_error(backend, e.clone()))
 }
 
 #[cfg(test)]
