@@ -124,4 +124,4 @@ fn a_fold_model_finds_cracks_on_images_it_never_saw() {
 }
 
 /// Under the measured F1 of these three images, to catch a regression.
-const F1_FLOOR: f64 = 0.7;
+const F1_FLOOR: f64 = 0.8;
