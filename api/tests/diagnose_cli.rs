@@ -69,7 +69,7 @@ fn report_diagnosis_rates_a_case_and_names_bad_fields() {
 }
 
 #[test]
-fn segment_writes_one_mask_per_image_and_onnx_is_not_built() {
+fn segment_writes_one_mask_per_image_with_either_backend() {
     let dir = tempfile::tempdir().unwrap();
     let images = dir.path().join("images");
     std::fs::create_dir_all(&images).unwrap();

@@ -108,7 +108,12 @@ pub fn add_keys(report: &mut Value) -> anyhow::Result<()> {
         ("crackforest_cv_tolerance_px", json!(TOLERANCE_PX)),
         (
             "crackforest_cv_onnx_thresholds",
-            json!(folds.iter().map(|f| f.1).collect::<Vec<_>>()),
+            json!(
+                folds
+                    .iter()
+                    .map(|f| format!("{}", f.1).parse::<f64>().unwrap_or(f64::NAN))
+                    .collect::<Vec<_>>()
+            ),
         ),
         ("crackforest_cv_onnx_precision", json!(onnx.precision())),
         ("crackforest_cv_onnx_recall", json!(onnx.recall())),
