@@ -28,9 +28,9 @@ pub use frames::{EpochFrame, load_frames, scene_components};
 /// Pixels of context around a defect in the crop a chat model is sent.
 const CHAT_CROP_MARGIN: usize = 24;
 
-/// What the segmentation says of its backends (the ONNX one has no model yet).
-pub const SEGMENTATION_NOTE: &str =
-    "classical backend (ridge filter + hysteresis, depth cues); the onnx backend is not built yet";
+/// What the segmentation says of its backends (the job runs the classical one).
+pub const SEGMENTATION_NOTE: &str = "classical backend (ridge filter + hysteresis, depth cues); \
+     the onnx crack model runs in `twinvault segment --backend onnx`";
 
 /// One diagnosis run.
 #[derive(Debug, Clone, Copy)]
