@@ -17,9 +17,10 @@ for component in rustfmt clippy; do
     rustup component add "$component"
   fi
 done
-# protoc comes vendored (protoc-bin-vendored) for the project's own protos; a
-# system protoc is used when present. Nothing else is needed yet: sled, zstd and
-# the object store are pure crates.
+# protoc comes vendored (protoc-bin-vendored) for the project's own protos, but
+# LanceDB's own build scripts (six lance crates run prost-build) need a system one.
+# Nothing else is needed: sled, zstd and the object store are pure crates.
+command -v protoc || { apt-get update && apt-get install -y protobuf-compiler; }
 # DuckDB (PyPI) in a venv of its own, for the test that reads the Parquet exports
 # back with SQL (api/tests/compliance_duckdb.rs); headless Chromium for the report
 # screenshot is installed by tools/report-png.sh when it runs.

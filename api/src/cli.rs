@@ -415,6 +415,17 @@ pub struct ServeArgs {
     /// PEM private key of --tls-cert.
     #[arg(long, requires = "tls_cert")]
     pub tls_key: Option<PathBuf>,
+    /// What answers Knowledge.Search: bm25, lance (MiniLM cosine from the
+    /// store's LanceDB table, which `ingest kb` fills) or hybrid (both, fused).
+    #[arg(long, value_enum, default_value = "bm25")]
+    pub retriever: RetrieverArg,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum RetrieverArg {
+    Bm25,
+    Lance,
+    Hybrid,
 }
 
 #[derive(Debug, Subcommand)]

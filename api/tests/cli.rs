@@ -6,6 +6,7 @@ use std::process::Command;
 
 mod cli_support;
 use cli_support::{ok_json, twinvault};
+use twinvault_diagnose::retrieve::{KnowledgeTable, lance_dir};
 
 fn fails_with(store: &Path, args: &[&str], needle: &str) {
     let out = twinvault(store, args);
@@ -278,11 +279,26 @@ A spall deeper than 25 mm is condition state 3.\n",
         (out["documents"].clone(), out["new"].clone()),
         (2.into(), 2.into())
     );
+    // The documents and their vectors also went to the store's LanceDB table.
+    let lance = lance_dir(&store);
+    let table = KnowledgeTable::open(&lance)
+        .unwrap()
+        .expect("a LanceDB table");
+    assert_eq!(
+        (out["lance_rows"].clone(), table.len().unwrap()),
+        (2.into(), 2)
+    );
+    let version = table.version().unwrap();
     std::fs::write(kb.join("bad.jsonl"), "{\"id\":\"case-2\",\"kind\":\"rumour\",\"standard\":\"x\",\"clause\":\"-\",\"text\":\"t\"}\n").unwrap();
     fails_with(
         &store,
         &["ingest", "kb", kb.to_str().unwrap()],
         "bad.jsonl: line 1: kind",
+    );
+    let table = KnowledgeTable::open(&lance).unwrap().unwrap();
+    assert_eq!(
+        (table.len().unwrap(), table.version().unwrap()),
+        (2, version)
     );
     assert_eq!(
         ok_json(&store, &["fsck"])["problems"],

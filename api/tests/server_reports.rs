@@ -193,3 +193,48 @@ async fn search_reads_the_stores_ingested_knowledge_when_there_is_some() {
     );
     running.shutdown().await.unwrap();
 }
+
+#[tokio::test]
+async fn search_answers_from_the_stores_lancedb_table_when_asked() {
+    use twinvault_diagnose::knowledge::KnowledgeBase;
+    use twinvault_diagnose::retrieve::{
+        MiniLmEmbedder, embed_knowledge, index_knowledge, lance_dir,
+    };
+    let f = fixture(None).await;
+    // What `twinvault ingest kb` writes: the documents, then their vectors in LanceDB.
+    let docs = KnowledgeBase::builtin().docs();
+    let vectors = embed_knowledge(docs, &MiniLmEmbedder::builtin().unwrap()).unwrap();
+    f.store.put_knowledge(docs, "setup").unwrap();
+    index_knowledge(&lance_dir(f.store.root()), "builtin", docs, &vectors).unwrap();
+    let addr = "127.0.0.1:0".parse().unwrap();
+    let backend = twinvault_api::server::KnowledgeBackend::Lance;
+    let running = twinvault_api::server::start_with(f.store.clone(), addr, None, backend)
+        .await
+        .unwrap();
+    let channel = tonic::transport::Channel::from_shared(format!("http://{}", running.addr))
+        .unwrap()
+        .connect()
+        .await
+        .unwrap();
+    let request = SearchRequest {
+        class: DefectClass::Crack as i32,
+        width_mm: Some(0.3),
+        kind: "provision".into(),
+        ..search("crack across the web of a reinforced concrete girder", 5)
+    };
+    let got = KnowledgeClient::new(channel)
+        .search(authed(request, f.token(OWN, Role::Auditor)))
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(got.retriever, "minilm-lance");
+    assert_eq!(got.hits.len(), 5, "{got:?}");
+    assert!(got.hits.iter().all(|h| h.kind == "provision"));
+    assert!(
+        got.hits
+            .iter()
+            .all(|h| h.score > 0.0 && h.score <= 1.0 + 1e-6)
+    );
+    assert!(got.hits.windows(2).all(|w| w[0].score >= w[1].score));
+    running.shutdown().await.unwrap();
+}

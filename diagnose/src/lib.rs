@@ -5,13 +5,14 @@
 //! in 3-D (`quantify`), the association of defects over epochs (`track`), the
 //! rating of one measured defect against provisions held as data (`rate`), the
 //! project's knowledge base (`knowledge`) and its retrievers (`retrieve`: exact
-//! BM25, all-MiniLM-L6-v2 cosine through ONNX Runtime, and their rank fusion), the
+//! BM25, all-MiniLM-L6-v2 cosine through ONNX Runtime in memory or from the
+//! store's LanceDB knowledge table, and their rank fusion), the
 //! grounded report with its verifier (`report`) and the scores of reports
 //! (`metrics`: ROUGE-L, BLEU-4, rating and citation accuracy), lifecycle analytics
 //! (`analytics`: condition-state Markov chains, growth fits, the condition index)
 //! and contract compliance (`compliance`: deadlines, deductions, condition floors,
 //! handback outlook). Every algorithm is a pure function over in-memory types;
-//! jobs bind them to the store. (LanceDB storage of the embeddings is still to come.)
+//! jobs bind them to the store; the LanceDB table is the one store of its own.
 //!
 //! ```
 //! assert!(twinvault_diagnose::DEFECT_CLASSES.contains(&"crack"));

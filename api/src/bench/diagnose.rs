@@ -89,7 +89,7 @@ pub fn run(cases_file: Option<&Path>, out: Output) -> anyhow::Result<()> {
     let full_row = &rows[3].0;
     let verifiable = verified as f64 / checked.max(1) as f64;
     let p50 = quantile_ms(&full_t, 0.5);
-    let report = json!({
+    let mut report = json!({
         "cases": cases.len(),
         "retriever": retriever.name(),
         "top_k": {"provisions": 5, "cases": 3},
@@ -106,6 +106,7 @@ pub fn run(cases_file: Option<&Path>, out: Output) -> anyhow::Result<()> {
             "report_ms": p50 <= 50.0,
         },
     });
+    super::retrieval::run(&mut report)?;
     out.emit(&report, |r| {
         let mut s = format!("Table 4 on {} report cases (retriever {}):\n", r["cases"], r["retriever"].as_str().unwrap_or(""));
         for row in r["rows"].as_array().into_iter().flatten() {
@@ -120,5 +121,6 @@ pub fn run(cases_file: Option<&Path>, out: Output) -> anyhow::Result<()> {
             );
         }
         s + &format!("  citations verifiable as written: {:.1} %", 100.0 * verifiable)
+            + &super::retrieval::summary(r)
     })
 }

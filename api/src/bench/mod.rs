@@ -7,6 +7,7 @@ mod diagnose;
 mod history;
 mod latency;
 mod reconstruct;
+mod retrieval;
 mod store;
 mod store_write;
 

@@ -1,5 +1,7 @@
-//! `twinvault ingest epoch`: inspection data in, with a progress bar.
+//! `twinvault ingest epoch`: inspection data in, with a progress bar; `ingest kb`:
+//! knowledge documents into the store and, embedded, into its LanceDB table.
 
+use twinvault_diagnose::retrieve::{MiniLmEmbedder, embed_knowledge, index_knowledge, lance_dir};
 use twinvault_ingest::ingest_epoch;
 use twinvault_ingest::knowledge::read_knowledge;
 use twinvault_ingest::reference::ingest_reference;
@@ -53,15 +55,24 @@ pub(crate) fn run(
         }
         IngestCommand::Kb { path } => {
             let docs = read_knowledge(path)?;
+            // Embedded before any write, so a missing model or runtime writes nothing.
+            let vectors = embed_knowledge(&docs, &MiniLmEmbedder::builtin()?)?;
             let new = store.put_knowledge(&docs, actor)?;
+            let input = path.display().to_string();
+            let lance = index_knowledge(&lance_dir(store.root()), &input, &docs, &vectors)?;
             let ids: Vec<&str> = docs.iter().map(|d| d.id.as_str()).collect();
             out.emit(
-                &serde_json::json!({ "documents": docs.len(), "new": new, "ids": ids }),
+                &serde_json::json!({
+                    "documents": docs.len(), "new": new, "ids": ids,
+                    "lance_rows": lance.rows, "lance_version": lance.version,
+                }),
                 |_| {
                     format!(
-                        "{} knowledge documents ({new} new) from {}",
+                        "{} knowledge documents ({new} new) from {}; LanceDB table: {} rows, version {}",
                         docs.len(),
-                        path.display()
+                        path.display(),
+                        lance.rows,
+                        lance.version
                     )
                 },
             )

@@ -1,7 +1,9 @@
 //! The Knowledge service: top-k code provisions and expert cases for a defect
 //! description, over the knowledge base loaded once at server start (the store's
-//! ingested documents, else the bundled ones) behind a `Retriever` trait object,
-//! so the embedding backend can replace BM25 without touching the handlers.
+//! ingested documents, else the bundled ones) behind a `Retriever` trait object:
+//! BM25 by default, or MiniLM cosine from the store's LanceDB table, alone or
+//! fused with BM25. Searches run on the blocking pool: embedding and LanceDB
+//! calls are synchronous and must not stall the server's async workers.
 
 use std::sync::Arc;
 
@@ -9,7 +11,10 @@ use tonic::{Request, Response, Status};
 use twinvault_diagnose::knowledge::{KnowledgeBase, tag_values};
 use twinvault_diagnose::rate::Case;
 use twinvault_diagnose::report::{DefectInput, fused_query};
-use twinvault_diagnose::retrieve::{Bm25Retriever, Query, Retriever, terms};
+use twinvault_diagnose::retrieve::{
+    Bm25Retriever, HybridRetriever, LanceRetriever, MiniLmEmbedder, Query, Retriever, lance_dir,
+    terms,
+};
 use twinvault_schema::api::knowledge_server::Knowledge;
 use twinvault_schema::api::{KnowledgeHit, SearchRequest, SearchResponse};
 use twinvault_schema::record::{DefectClass, KnowledgeDoc};
@@ -29,10 +34,36 @@ pub(crate) struct KnowledgeIndex {
     pub retriever: Box<dyn Retriever>,
 }
 
+/// Which retriever answers Knowledge.Search.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum KnowledgeBackend {
+    /// Exact BM25 over the loaded base (the report chain's retriever).
+    #[default]
+    Bm25,
+    /// MiniLM cosine from the store's LanceDB knowledge table.
+    Lance,
+    /// BM25 and the LanceDB cosine fused by reciprocal rank.
+    Hybrid,
+}
+
+/// The MiniLM retriever over the store's LanceDB table, which `ingest kb` fills.
+fn lance_retriever(store: &Store) -> Result<LanceRetriever, Status> {
+    let dir = lance_dir(store.root());
+    let embedder = MiniLmEmbedder::builtin().map_err(from_diagnose)?;
+    LanceRetriever::open(&dir, embedder)
+        .map_err(from_diagnose)?
+        .ok_or_else(|| {
+            Status::failed_precondition(format!(
+                "{}: no LanceDB knowledge table; run `twinvault ingest kb` first",
+                dir.display()
+            ))
+        })
+}
+
 impl KnowledgeIndex {
-    /// The store's ingested documents when there are any, else the bundled base;
-    /// BM25 over them.
-    pub fn load(store: &Store) -> Result<Arc<Self>, Status> {
+    /// The store's ingested documents when there are any, else the bundled base,
+    /// searched by `backend`.
+    pub fn load(store: &Store, backend: KnowledgeBackend) -> Result<Arc<Self>, Status> {
         let ids = store.knowledge_ids().map_err(from_store)?;
         let kb = if ids.is_empty() {
             KnowledgeBase::builtin().clone()
@@ -44,7 +75,14 @@ impl KnowledgeIndex {
                 .map_err(from_store)?;
             KnowledgeBase::new(docs).map_err(from_diagnose)?
         };
-        let retriever = Box::new(Bm25Retriever::new(&kb));
+        let retriever: Box<dyn Retriever> = match backend {
+            KnowledgeBackend::Bm25 => Box::new(Bm25Retriever::new(&kb)),
+            KnowledgeBackend::Lance => Box::new(lance_retriever(store)?),
+            KnowledgeBackend::Hybrid => Box::new(HybridRetriever::new(vec![
+                Box::new(Bm25Retriever::new(&kb)),
+                Box::new(lance_retriever(store)?),
+            ])),
+        };
         Ok(Arc::new(KnowledgeIndex { kb, retriever }))
     }
 }
@@ -112,7 +150,7 @@ impl Knowledge for KnowledgeService {
         if terms(&text).is_empty() {
             return Err(invalid("query", "empty: give words or structured fields"));
         }
-        let index = &self.0.knowledge;
+        let index = self.0.knowledge.clone();
         let filtered = !(class.is_empty() && req.material.is_empty() && req.component.is_empty());
         // Filters drop entries after ranking, so rank the whole base first.
         let k = if filtered {
@@ -120,13 +158,15 @@ impl Knowledge for KnowledgeService {
         } else {
             req.k as usize
         };
-        let hits = index
-            .retriever
-            .search(&Query {
-                text: text.clone(),
-                kind,
-                k,
-            })
+        let query = Query {
+            text: text.clone(),
+            kind,
+            k,
+        };
+        let searcher = index.clone();
+        let hits = tokio::task::spawn_blocking(move || searcher.retriever.search(&query))
+            .await
+            .map_err(|e| Status::internal(format!("knowledge search: {e}")))?
             .map_err(from_diagnose)?;
         let hits = hits
             .into_iter()

@@ -32,7 +32,7 @@ use twinvault_schema::api::knowledge_server::KnowledgeServer;
 use twinvault_schema::api::reports_server::ReportsServer;
 use twinvault_store::Store;
 
-pub use knowledge::MAX_K;
+pub use knowledge::{KnowledgeBackend, MAX_K};
 pub use staging::{MAX_CHUNK, MAX_FILE};
 
 /// What every service shares.
@@ -90,11 +90,22 @@ impl Drop for Running {
 }
 
 /// Binds `addr` (port 0 picks a free one) and serves `store` on it, over TLS when
-/// `tls` is given. Must be called inside a tokio runtime.
+/// `tls` is given, with BM25 answering Knowledge.Search. Must be called inside a
+/// tokio runtime.
 pub async fn start(
     store: Store,
     addr: SocketAddr,
     tls: Option<Identity>,
+) -> anyhow::Result<Running> {
+    start_with(store, addr, tls, KnowledgeBackend::Bm25).await
+}
+
+/// [`start`] with `knowledge` answering Knowledge.Search.
+pub async fn start_with(
+    store: Store,
+    addr: SocketAddr,
+    tls: Option<Identity>,
+    knowledge: KnowledgeBackend,
 ) -> anyhow::Result<Running> {
     let listener = TcpListener::bind(addr).await?;
     let addr = listener.local_addr()?;
@@ -108,7 +119,7 @@ pub async fn start(
         jobs: runner::Runner::new(store.clone()),
         trends: Arc::default(),
         // Once per server: the retriever's index is built from the whole base.
-        knowledge: knowledge::KnowledgeIndex::load(&store)?,
+        knowledge: knowledge::KnowledgeIndex::load(&store, knowledge)?,
     };
     let auth = auth::Authenticate { store };
     let (health_reporter, health) = tonic_health::server::health_reporter();

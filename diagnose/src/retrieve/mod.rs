@@ -2,19 +2,33 @@
 //! defect class, component, location and measured geometry, answered with the
 //! top-k entries. `Bm25Retriever` is the exact lexical backend;
 //! `EmbeddingRetriever` is equation 20's cosine over all-MiniLM-L6-v2 sentence
-//! embeddings (ONNX Runtime, exact search in memory; LanceDB storage is not
-//! built): it embeds `Query::text` and reports the cosine as `Hit::score`.
-//! `HybridRetriever` fuses rankings by reciprocal rank.
+//! embeddings (ONNX Runtime, exact search in memory): it embeds `Query::text`
+//! and reports the cosine as `Hit::score`. `LanceRetriever` answers the same
+//! from the store's LanceDB table (`KnowledgeTable`: documents, metadata and
+//! vectors; exact flat search, or IVF_PQ once large), which `index_knowledge`
+//! fills. `HybridRetriever` fuses rankings by reciprocal rank.
 
 mod bm25;
 mod embed;
 mod hybrid;
+mod lance_index;
+mod lance_retriever;
+mod lance_rows;
+mod lance_runtime;
 mod onnx_runtime;
 mod vector;
 
 pub use bm25::Bm25Retriever;
 pub use embed::{MAX_TOKENS, MODEL_DIR, MiniLmEmbedder, cosine, normalise};
 pub use hybrid::{HybridRetriever, RRF_K, reciprocal_rank_fusion};
+pub use lance_index::{
+    AnnParams, KNOWLEDGE_TABLE, KnowledgeTable, LANCE_DIR, SearchMode, lance_dir,
+};
+pub use lance_retriever::{
+    ANN_MIN_ROWS, ANN_NPROBES, ANN_REFINE_FACTOR, ANN_SEARCH, IndexedKnowledge, LanceRetriever,
+    embed_knowledge, index_knowledge,
+};
+pub use lance_rows::{EMBEDDING_DIM, knowledge_schema};
 pub use onnx_runtime::{ONNXRUNTIME_WHEEL, library_in_venv, library_path};
 pub use vector::{EmbeddingRetriever, entry_text};
 

@@ -6,6 +6,7 @@
 use twinvault_schema::record::KnowledgeDoc;
 
 use super::embed::{MiniLmEmbedder, cosine};
+use super::lance_index::KnowledgeTable;
 use super::{Hit, Query, Retriever};
 use crate::Result;
 use crate::knowledge::KnowledgeBase;
@@ -59,6 +60,20 @@ impl EmbeddingRetriever {
             .map(|(d, vector)| Entry {
                 id: d.id.clone(),
                 kind: d.kind.clone(),
+                vector,
+            })
+            .collect();
+        Ok(EmbeddingRetriever { embedder, entries })
+    }
+
+    /// Over the documents and vectors of a LanceDB knowledge table: nothing is re-embedded.
+    pub fn from_table(table: &KnowledgeTable, embedder: MiniLmEmbedder) -> Result<Self> {
+        let entries = table
+            .documents()?
+            .into_iter()
+            .map(|(d, vector)| Entry {
+                id: d.id,
+                kind: d.kind,
                 vector,
             })
             .collect();
