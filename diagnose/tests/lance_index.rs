@@ -185,3 +185,35 @@ fn lance_top5_equals_the_in_memory_exact_top5_on_the_knowledge_base() {
         ids(lance.search(&query).unwrap())
     );
 }
+
+#[test]
+fn an_ann_index_probing_every_partition_finds_the_exact_top5() {
+    let store = tempfile::tempdir().unwrap();
+    let dir = lance_dir(store.path());
+    let base = builtin_docs();
+    // 600 rows: enough for LanceDB to train two IVF partitions from its sample.
+    let docs: Vec<KnowledgeDoc> = (0..600)
+        .map(|i| KnowledgeDoc {
+            id: format!("row-{i:04}"),
+            ..base[i % base.len()].clone()
+        })
+        .collect();
+    let vectors = unit_vectors(docs.len(), 6);
+    let table = KnowledgeTable::open_or_create(&dir).unwrap();
+    table.upsert("rows", &docs, &vectors).unwrap();
+    assert!(!table.has_ann_index().unwrap());
+    let params = twinvault_diagnose::retrieve::AnnParams::for_rows(docs.len());
+    assert_eq!(params.partitions, 2);
+    table.build_ann_index(params).unwrap();
+    assert!(table.has_ann_index().unwrap());
+    for q in unit_vectors(5, 7) {
+        let exact = table.search(&q, 5, None, SearchMode::Exact).unwrap();
+        let ann = table
+            .search(&q, 5, None, SearchMode::Ann { nprobes: 2 })
+            .unwrap();
+        let ids = |h: &[twinvault_diagnose::retrieve::Hit]| -> Vec<String> {
+            h.iter().map(|h| h.id.clone()).collect()
+        };
+        assert_eq!(ids(&ann), ids(&exact));
+    }
+}

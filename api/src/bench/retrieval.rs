@@ -1,6 +1,6 @@
 //! `twinvault bench diagnose`'s retrieval figures: the LanceDB knowledge table at
 //! 10 000 entries — the 118 real MiniLM vectors plus seeded synthetic blends of
-//! them — searched top-5 by cosine through its IVF_PQ index and by exact flat
+//! them — searched top-5 by cosine through its IVF_FLAT index and by exact flat
 //! scan, with the report cases' fused queries. Recall@5 is the ANN top-5's share
 //! of the exact top-5; latencies are per search, the query already embedded.
 
@@ -28,8 +28,8 @@ const K: usize = 5;
 const RECALL_GOAL: f64 = 0.99;
 /// Per-dimension noise added to a blend: about half a MiniLM coordinate's spread.
 const NOISE: f32 = 0.025;
-/// (nprobes, refine factor) tried, cheapest first; the retriever's `ANN_SEARCH` among them.
-const SETTINGS: [(usize, u32); 6] = [(5, 5), (10, 5), (10, 10), (20, 10), (40, 10), (40, 20)];
+/// IVF partitions probed, cheapest first; the retriever's `ANN_SEARCH` among them.
+const NPROBES: [usize; 5] = [2, 4, 8, 12, 20];
 
 /// `n` synthetic entries: two real vectors blended with a seeded weight, plus
 /// noise, normalised; each named after its first parent so kinds keep their mix.
@@ -121,15 +121,12 @@ pub(crate) fn run(report: &mut serde_json::Value) -> anyhow::Result<()> {
 
     let (exact, exact_t) = searches(&table, &queries, SearchMode::Exact)?;
     let mut grid = Vec::new();
-    for (nprobes, refine_factor) in SETTINGS {
-        let mode = SearchMode::Ann {
-            nprobes,
-            refine_factor,
-        };
+    for nprobes in NPROBES {
+        let mode = SearchMode::Ann { nprobes };
         let (ann, ann_t) = searches(&table, &queries, mode)?;
         let r = recall(&exact, &ann);
         let row = json!({
-            "nprobes": nprobes, "refine_factor": refine_factor, "recall_at_5": r,
+            "nprobes": nprobes, "recall_at_5": r,
             "query_p50_ms": quantile_ms(&ann_t, 0.5), "query_p99_ms": quantile_ms(&ann_t, 0.99),
             "default": mode == ANN_SEARCH,
         });
@@ -140,16 +137,15 @@ pub(crate) fn run(report: &mut serde_json::Value) -> anyhow::Result<()> {
         .iter()
         .find(|row| row["default"] == true)
         .cloned()
-        .context("the retriever's ANN settings are among SETTINGS")?;
+        .context("the retriever's ANN settings are among NPROBES")?;
     let recall_at_5 = chosen["recall_at_5"].as_f64().unwrap_or(f64::NAN);
     report["lance_entries"] = json!(table.len()?);
     report["lance_queries"] = json!(queries.len());
-    report["lance_index"] = json!({"type": "IVF_PQ", "distance": "cosine", "num_bits": 8,
-        "partitions": params.partitions, "sub_vectors": params.sub_vectors});
+    report["lance_index"] = json!({"type": "IVF_FLAT", "distance": "cosine",
+        "partitions": params.partitions});
     report["lance_upsert_s"] = json!(upsert_s);
     report["lance_index_build_s"] = json!(index_s);
     report["lance_nprobes"] = chosen["nprobes"].clone();
-    report["lance_refine_factor"] = chosen["refine_factor"].clone();
     report["lance_recall_at_5"] = json!(recall_at_5);
     report["lance_query_p50_ms"] = chosen["query_p50_ms"].clone();
     report["lance_query_p99_ms"] = chosen["query_p99_ms"].clone();
@@ -165,11 +161,10 @@ pub(crate) fn run(report: &mut serde_json::Value) -> anyhow::Result<()> {
 pub(crate) fn summary(report: &serde_json::Value) -> String {
     let f = |key: &str| report[key].as_f64().unwrap_or(f64::NAN);
     format!(
-        "\n  LanceDB, {} entries: recall@5 {:.3} (nprobes {}, refine {}), query p50 {:.2} ms, exact p50 {:.2} ms",
+        "\n  LanceDB, {} entries: recall@5 {:.3} (IVF_FLAT, nprobes {}), query p50 {:.2} ms, exact p50 {:.2} ms",
         report["lance_entries"],
         f("lance_recall_at_5"),
         report["lance_nprobes"],
-        report["lance_refine_factor"],
         f("lance_query_p50_ms"),
         f("lance_exact_query_p50_ms"),
     )

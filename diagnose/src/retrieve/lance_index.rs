@@ -2,23 +2,23 @@
 //! LanceDB folder (`<store>/lance/knowledge.lance`, beside the sled index and the
 //! object folder), one row per document with its metadata and MiniLM vector.
 //! Writes are one Lance commit each, so a refused or failed write leaves the
-//! previous version. Search is cosine top-k, exact (flat) or through an IVF_PQ
-//! index with refinement once the table is large enough to need one.
+//! previous version. Search is cosine top-k, exact (flat) or through an IVF_FLAT
+//! index once the table is large enough to need one: IVF_PQ was measured first
+//! and its 24-byte codes could not tell the near-duplicate blends of the 10 000-row
+//! bench apart (recall@5 0.84 at refine factor 10, 0.93 at 20).
 
 use std::path::{Path, PathBuf};
 
 use arrow_array::{RecordBatch, RecordBatchIterator};
 use futures::TryStreamExt;
 use lancedb::index::Index;
-use lancedb::index::vector::IvfPqIndexBuilder;
+use lancedb::index::vector::IvfFlatIndexBuilder;
 use lancedb::query::{ExecutableQuery, QueryBase, Select};
 use lancedb::{DistanceType, Table};
 use twinvault_schema::record::KnowledgeDoc;
 
 use super::Hit;
-use super::lance_rows::{
-    EMBEDDING_DIM, VECTOR, check_vector, from_batch, hits, knowledge_schema, to_batch,
-};
+use super::lance_rows::{VECTOR, check_vector, from_batch, hits, knowledge_schema, to_batch};
 use super::lance_runtime::{lance_error, run};
 use crate::Result;
 
@@ -37,26 +37,29 @@ pub fn lance_dir(store_root: &Path) -> PathBuf {
 pub enum SearchMode {
     /// Every vector compared (flat scan): the exact top-k.
     Exact,
-    /// Through the ANN index when there is one: `nprobes` IVF partitions read,
-    /// then the best `k × refine_factor` candidates re-ranked on full vectors.
-    Ann { nprobes: usize, refine_factor: u32 },
+    /// Through the ANN index when there is one: the `nprobes` IVF partitions
+    /// nearest the query are scanned exactly.
+    Ann { nprobes: usize },
 }
 
-/// The IVF_PQ index's shape.
+/// Rows LanceDB's k-means samples per IVF partition: it trains no more partitions
+/// than rows / this.
+const ROWS_PER_PARTITION_SAMPLE: usize = 256;
+
+/// The IVF_FLAT index's shape.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct AnnParams {
-    /// IVF partitions (k-means centroids); about √rows is the usual choice.
+    /// IVF partitions (k-means centroids).
     pub partitions: u32,
-    /// PQ sub-vectors: 384 / 16 = 24 bytes per vector at 8 bits each.
-    pub sub_vectors: u32,
 }
 
 impl AnnParams {
-    /// The usual shape for `rows` vectors: √rows partitions, 16 floats per sub-vector.
+    /// The usual shape for `rows` vectors: √rows partitions, at most as many as
+    /// LanceDB trains from its sample (39 for 10 000 rows).
     pub fn for_rows(rows: usize) -> Self {
+        let sqrt = (rows as f64).sqrt().round() as usize;
         AnnParams {
-            partitions: ((rows as f64).sqrt().round() as u32).max(1),
-            sub_vectors: (EMBEDDING_DIM / 16) as u32,
+            partitions: sqrt.min(rows / ROWS_PER_PARTITION_SAMPLE).max(1) as u32,
         }
     }
 }
@@ -188,15 +191,14 @@ impl KnowledgeTable {
         Ok(rows)
     }
 
-    /// Builds (or rebuilds) the cosine IVF_PQ index over the vectors.
+    /// Builds (or rebuilds) the cosine IVF_FLAT index over the vectors.
     pub fn build_ann_index(&self, params: AnnParams) -> Result<()> {
         let table = self.table.clone();
         run(async move {
-            let ivf_pq = IvfPqIndexBuilder::default()
+            let ivf_flat = IvfFlatIndexBuilder::default()
                 .distance_type(DistanceType::Cosine)
-                .num_partitions(params.partitions)
-                .num_sub_vectors(params.sub_vectors);
-            let build = table.create_index(&[VECTOR], Index::IvfPq(ivf_pq));
+                .num_partitions(params.partitions);
+            let build = table.create_index(&[VECTOR], Index::IvfFlat(ivf_flat));
             build.replace(true).execute().await.map_err(lance_error)
         })
     }
@@ -232,20 +234,14 @@ impl KnowledgeTable {
                 .nearest_to(vector)
                 .map_err(lance_error)?
                 .distance_type(DistanceType::Cosine)
-                .select(Select::columns(&["id"]))
+                .select(Select::columns(&["id", "_distance"]))
                 .limit(k);
             if let Some(filter) = filter {
                 query = query.only_if(filter);
             }
             query = match mode {
                 SearchMode::Exact => query.bypass_vector_index(),
-                SearchMode::Ann {
-                    nprobes,
-                    refine_factor,
-                } => query
-                    .nprobes(nprobes)
-                    .map_err(lance_error)?
-                    .refine_factor(refine_factor),
+                SearchMode::Ann { nprobes } => query.nprobes(nprobes).map_err(lance_error)?,
             };
             let stream = query.execute().await.map_err(lance_error)?;
             stream.try_collect().await.map_err(lance_error)

@@ -17,15 +17,13 @@ use crate::Result;
 /// Rows from which `index_knowledge` builds an ANN index: below it a flat scan
 /// of 384 floats a row answers in well under a millisecond per thousand rows.
 pub const ANN_MIN_ROWS: usize = 5_000;
-/// IVF partitions an ANN search reads, and its re-ranking depth (× k): the
-/// settings `twinvault bench diagnose` measured at recall@5 ≥ 0.99 on 10 000 rows.
-pub const ANN_NPROBES: usize = 20;
-pub const ANN_REFINE_FACTOR: u32 = 10;
+/// IVF partitions an ANN search scans, of the 39 a 10 000-row table has: the
+/// setting `twinvault bench diagnose` reports (`lance_settings` shows the others).
+pub const ANN_NPROBES: usize = 12;
 
 /// The default ANN search settings.
 pub const ANN_SEARCH: SearchMode = SearchMode::Ann {
     nprobes: ANN_NPROBES,
-    refine_factor: ANN_REFINE_FACTOR,
 };
 
 /// Cosine top-k from a LanceDB knowledge table.

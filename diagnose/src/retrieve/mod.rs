@@ -5,7 +5,7 @@
 //! embeddings (ONNX Runtime, exact search in memory): it embeds `Query::text`
 //! and reports the cosine as `Hit::score`. `LanceRetriever` answers the same
 //! from the store's LanceDB table (`KnowledgeTable`: documents, metadata and
-//! vectors; exact flat search, or IVF_PQ once large), which `index_knowledge`
+//! vectors; exact flat search, or IVF_FLAT once large), which `index_knowledge`
 //! fills. `HybridRetriever` fuses rankings by reciprocal rank.
 
 mod bm25;
@@ -25,8 +25,8 @@ pub use lance_index::{
     AnnParams, KNOWLEDGE_TABLE, KnowledgeTable, LANCE_DIR, SearchMode, lance_dir,
 };
 pub use lance_retriever::{
-    ANN_MIN_ROWS, ANN_NPROBES, ANN_REFINE_FACTOR, ANN_SEARCH, IndexedKnowledge, LanceRetriever,
-    embed_knowledge, index_knowledge,
+    ANN_MIN_ROWS, ANN_NPROBES, ANN_SEARCH, IndexedKnowledge, LanceRetriever, embed_knowledge,
+    index_knowledge,
 };
 pub use lance_rows::{EMBEDDING_DIM, knowledge_schema};
 pub use onnx_runtime::{ONNXRUNTIME_WHEEL, library_in_venv, library_path};
