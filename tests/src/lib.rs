@@ -17,10 +17,27 @@ pub fn golden_path(name: &str) -> PathBuf {
         .join(format!("{name}.json"))
 }
 
+/// `value` with every object's keys sorted: the golden text must not depend on
+/// whether a dependency (lancedb does) turns on serde_json's `preserve_order`.
+fn sorted_keys(value: &serde_json::Value) -> serde_json::Value {
+    match value {
+        serde_json::Value::Object(map) => {
+            let mut entries: Vec<_> = map.iter().collect();
+            entries.sort_by(|a, b| a.0.cmp(b.0));
+            let sorted = entries
+                .into_iter()
+                .map(|(k, v)| (k.clone(), sorted_keys(v)));
+            serde_json::Value::Object(sorted.collect())
+        }
+        serde_json::Value::Array(items) => items.iter().map(sorted_keys).collect(),
+        other => other.clone(),
+    }
+}
+
 /// Asserts `actual` equals the golden file `name` (or writes it when blessing).
 pub fn assert_golden(name: &str, actual: &serde_json::Value) {
     let path = golden_path(name);
-    let text = serde_json::to_string_pretty(actual).expect("serialisable") + "\n";
+    let text = serde_json::to_string_pretty(&sorted_keys(actual)).expect("serialisable") + "\n";
     if std::env::var_os("TWINVAULT_BLESS").is_some() {
         std::fs::write(&path, &text).expect("write golden file");
         return;
