@@ -109,6 +109,7 @@ pub fn run(cases_file: Option<&Path>, out: Output) -> anyhow::Result<()> {
     });
     // Cracks on real images: the CrackForest cross-validation's keys.
     super::segment_cv::add_keys(&mut report)?;
+    super::retrieval::run(&mut report)?;
     out.emit(&report, |r| {
         let mut s = format!("Table 4 on {} report cases (retriever {}):\n", r["cases"], r["retriever"].as_str().unwrap_or(""));
         for row in r["rows"].as_array().into_iter().flatten() {
@@ -124,5 +125,6 @@ pub fn run(cases_file: Option<&Path>, out: Output) -> anyhow::Result<()> {
         }
         s + &format!("  citations verifiable as written: {:.1} %", 100.0 * verifiable)
             + &super::segment_cv::summary(r)
+            + &super::retrieval::summary(r)
     })
 }
