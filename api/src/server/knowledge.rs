@@ -2,8 +2,8 @@
 //! description, over the knowledge base loaded once at server start (the store's
 //! ingested documents, else the bundled ones) behind a `Retriever` trait object:
 //! BM25 by default, or MiniLM cosine from the store's LanceDB table, alone or
-//! fused with BM25. Searches run on the blocking pool: embedding and LanceDB
-//! calls are synchronous and must not stall the server's async workers.
+//! fused with BM25. Embedding and LanceDB searches run on the blocking pool, so
+//! they do not stall the server's async workers; BM25 answers in place.
 
 use std::sync::Arc;
 
@@ -32,6 +32,9 @@ pub const MAX_K: u32 = 50;
 pub(crate) struct KnowledgeIndex {
     pub kb: KnowledgeBase,
     pub retriever: Box<dyn Retriever>,
+    /// The retriever embeds or calls LanceDB: searches go to the blocking pool.
+    /// BM25 is in memory and answers on the async worker, which keeps p99 low.
+    pub blocking: bool,
 }
 
 /// Which retriever answers Knowledge.Search.
@@ -83,7 +86,11 @@ impl KnowledgeIndex {
                 Box::new(lance_retriever(store)?),
             ])),
         };
-        Ok(Arc::new(KnowledgeIndex { kb, retriever }))
+        Ok(Arc::new(KnowledgeIndex {
+            kb,
+            retriever,
+            blocking: backend != KnowledgeBackend::Bm25,
+        }))
     }
 }
 
@@ -163,11 +170,15 @@ impl Knowledge for KnowledgeService {
             kind,
             k,
         };
-        let searcher = index.clone();
-        let hits = tokio::task::spawn_blocking(move || searcher.retriever.search(&query))
-            .await
-            .map_err(|e| Status::internal(format!("knowledge search: {e}")))?
-            .map_err(from_diagnose)?;
+        let hits = if index.blocking {
+            let searcher = index.clone();
+            tokio::task::spawn_blocking(move || searcher.retriever.search(&query))
+                .await
+                .map_err(|e| Status::internal(format!("knowledge search: {e}")))?
+        } else {
+            index.retriever.search(&query)
+        }
+        .map_err(from_diagnose)?;
         let hits = hits
             .into_iter()
             .filter_map(|h| index.kb.get(&h.id).map(|d| (h, d)))
