@@ -6,7 +6,7 @@ use image::RgbImage;
 
 use super::{ClassMasks, Segmenter, ridge, spall};
 use crate::Result;
-use crate::raster::{components, from_bool, remove_small};
+use crate::raster::{components, remove_small};
 
 /// Tuning of the crack filter; the defaults were chosen by a small grid search
 /// on the 70 CrackForest training images (pooled F1 0.76 at 2 px tolerance).
@@ -84,23 +84,12 @@ impl Segmenter for ClassicalSegmenter {
     }
 
     fn segment_classes(&self, image: &RgbImage) -> Result<ClassMasks> {
-        let (w, h) = image.dimensions();
-        let spalling = if self.cracks_only {
-            vec![false; (w * h) as usize]
-        } else {
-            spall::spalls(image, &self.spall)
-        };
-        // A spall's rim is itself a dark edge: keep it in the spall class only.
-        let crack: Vec<bool> = self
-            .cracks(image)
-            .iter()
-            .zip(&spalling)
-            .map(|(&c, &s)| c && !s)
-            .collect();
-        Ok(ClassMasks {
-            crack: from_bool(&crack, w, h),
-            spalling: from_bool(&spalling, w, h),
-        })
+        Ok(spall::with_spalls(
+            image,
+            &self.cracks(image),
+            &self.spall,
+            self.cracks_only,
+        ))
     }
 }
 

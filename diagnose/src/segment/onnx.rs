@@ -15,7 +15,6 @@ use ort::value::Tensor;
 use super::manifest::{CrackManifest, FINAL_MODEL, MAKE, Normalisation};
 use super::{ClassMasks, Segmenter, spall};
 use crate::onnx_runtime::environment;
-use crate::raster::from_bool;
 use crate::{Error, Result};
 
 /// What this backend's errors are reported as.
@@ -158,22 +157,11 @@ impl Segmenter for OnnxSegmenter {
     }
 
     fn segment_classes(&self, image: &RgbImage) -> Result<ClassMasks> {
-        let (w, h) = image.dimensions();
-        let spalling = if self.cracks_only {
-            vec![false; (w * h) as usize]
-        } else {
-            spall::spalls(image, &self.spall)
-        };
-        // As in the classical backend, a spall's broken rim belongs to the spall.
-        let crack: Vec<bool> = self
-            .cracks(image)?
-            .iter()
-            .zip(&spalling)
-            .map(|(&c, &s)| c && !s)
-            .collect();
-        Ok(ClassMasks {
-            crack: from_bool(&crack, w, h),
-            spalling: from_bool(&spalling, w, h),
-        })
+        Ok(spall::with_spalls(
+            image,
+            &self.cracks(image)?,
+            &self.spall,
+            self.cracks_only,
+        ))
     }
 }

@@ -121,6 +121,32 @@ fn keep_blobs(on: &[bool], w: usize, h: usize, p: &SpallParams) -> Vec<bool> {
     label.iter().map(|&l| keep[l as usize]).collect()
 }
 
+/// The class masks of `image` from its crack pixels: spalls found by the
+/// detector (none when `cracks_only`), and crack pixels inside a spall given
+/// to the spall, whose broken rim is itself a dark edge.
+pub(super) fn with_spalls(
+    image: &image::RgbImage,
+    crack: &[bool],
+    params: &SpallParams,
+    cracks_only: bool,
+) -> super::ClassMasks {
+    let (w, h) = image.dimensions();
+    let spalling = if cracks_only {
+        vec![false; (w * h) as usize]
+    } else {
+        spalls(image, params)
+    };
+    let crack: Vec<bool> = crack
+        .iter()
+        .zip(&spalling)
+        .map(|(&c, &s)| c && !s)
+        .collect();
+    super::ClassMasks {
+        crack: crate::raster::from_bool(&crack, w, h),
+        spalling: crate::raster::from_bool(&spalling, w, h),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
