@@ -7,11 +7,30 @@ use server_support::reports::{
     CS3_ON, DAYS_OVERDUE, DEADLINE, DEDUCTION, EPOCHS, SPALL, TRACK, girder_crack, search, seed,
 };
 use server_support::{OTHER, OWN, authed, fixture};
+use twinvault_api::server::KnowledgeBackend;
 use twinvault_schema::api::knowledge_client::KnowledgeClient;
 use twinvault_schema::api::reports_client::ReportsClient;
 use twinvault_schema::api::*;
 use twinvault_schema::record::DefectClass;
 use twinvault_store::Role;
+
+/// A second server on the fixture's store, started after the test's ingest (the
+/// knowledge base is loaded at start), searching with `backend`.
+async fn serve(
+    f: &server_support::Fixture,
+    backend: KnowledgeBackend,
+) -> (twinvault_api::server::Running, tonic::transport::Channel) {
+    let addr = "127.0.0.1:0".parse().unwrap();
+    let running = twinvault_api::server::start_with(f.store.clone(), addr, None, backend)
+        .await
+        .unwrap();
+    let channel = tonic::transport::Channel::from_shared(format!("http://{}", running.addr))
+        .unwrap()
+        .connect()
+        .await
+        .unwrap();
+    (running, channel)
+}
 
 #[tokio::test]
 async fn search_ranks_the_provisions_that_grade_the_defect() {
@@ -230,15 +249,7 @@ async fn search_reads_the_stores_ingested_knowledge_when_there_is_some() {
     };
     f.store.put_knowledge(&[doc], "setup").unwrap();
     // The base is loaded once at start: a server started after the ingest sees it.
-    let addr = "127.0.0.1:0".parse().unwrap();
-    let running = twinvault_api::server::start(f.store.clone(), addr, None)
-        .await
-        .unwrap();
-    let channel = tonic::transport::Channel::from_shared(format!("http://{}", running.addr))
-        .unwrap()
-        .connect()
-        .await
-        .unwrap();
+    let (running, channel) = serve(&f, KnowledgeBackend::default()).await;
     let got = KnowledgeClient::new(channel)
         .search(authed(
             search("crack culvert barrel", 10),
@@ -268,16 +279,7 @@ async fn search_answers_from_the_stores_lancedb_table_when_asked() {
     let vectors = embed_knowledge(docs, &MiniLmEmbedder::builtin().unwrap()).unwrap();
     f.store.put_knowledge(docs, "setup").unwrap();
     index_knowledge(&lance_dir(f.store.root()), "builtin", docs, &vectors).unwrap();
-    let addr = "127.0.0.1:0".parse().unwrap();
-    let backend = twinvault_api::server::KnowledgeBackend::Lance;
-    let running = twinvault_api::server::start_with(f.store.clone(), addr, None, backend)
-        .await
-        .unwrap();
-    let channel = tonic::transport::Channel::from_shared(format!("http://{}", running.addr))
-        .unwrap()
-        .connect()
-        .await
-        .unwrap();
+    let (running, channel) = serve(&f, KnowledgeBackend::Lance).await;
     let request = SearchRequest {
         class: DefectClass::Crack as i32,
         width_mm: Some(0.3),
