@@ -22,6 +22,13 @@ pub enum ComputeError {
         #[source]
         source: TrainError,
     },
+    #[error("updating {asset:?} with epoch {epoch}")]
+    Update {
+        asset: String,
+        epoch: String,
+        #[source]
+        source: TrainError,
+    },
     #[error(
         "asset {0:?} has no reference geometry (mesh or point cloud) to take the reconstruction bounds from: give --bounds x0,y0,z0,x1,y1,z1"
     )]

@@ -42,6 +42,17 @@ pub fn encode_png(img: &ImageF32) -> Result<Vec<u8>, String> {
     Ok(out.into_inner())
 }
 
+/// A mask as an 8-bit grey PNG: 255 where set, 0 elsewhere.
+pub fn encode_mask_png(mask: &[bool], width: usize, height: usize) -> Result<Vec<u8>, String> {
+    let bytes: Vec<u8> = mask.iter().map(|&m| if m { 255 } else { 0 }).collect();
+    let buf = image::GrayImage::from_raw(width as u32, height as u32, bytes)
+        .ok_or("mask does not match its size")?;
+    let mut out = std::io::Cursor::new(Vec::new());
+    buf.write_to(&mut out, image::ImageFormat::Png)
+        .map_err(|e| e.to_string())?;
+    Ok(out.into_inner())
+}
+
 /// The camera of stored intrinsics and an OpenCV camera-to-world pose; refuses
 /// lens distortion (rays are traced through an ideal pinhole).
 pub fn camera(k: &Intrinsics, c2w: &Matrix4) -> Result<PinholeCamera, String> {

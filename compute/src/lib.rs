@@ -29,6 +29,7 @@ pub mod mesh;
 pub mod metrics;
 pub mod reconstruct;
 pub mod stereo;
+pub mod update;
 
 /// Recorded in every job's `code_version`, so a version says what produced it.
 pub const CODE_VERSION: &str = env!("CARGO_PKG_VERSION");

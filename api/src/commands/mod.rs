@@ -10,6 +10,7 @@ mod reconstruct;
 pub(crate) mod report;
 mod serve;
 mod synth;
+mod update;
 
 use anyhow::Context;
 use twinvault_store::Store;
@@ -36,6 +37,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Ingest(cmd) => ingest::run(&open(&cli)?, cmd, &cli.actor, out),
         Command::Synth(args) => synth::run(args, out),
         Command::Reconstruct(args) => reconstruct::reconstruct(&open(&cli)?, args, &cli.actor, out),
+        Command::Update(args) => update::update(&open(&cli)?, args, &cli.actor, out),
         Command::Render(args) => reconstruct::render(&open(&cli)?, args, out),
         Command::Log(args) => history::log(&open(&cli)?, args, out),
         Command::Show(args) => history::show(&open(&cli)?, args, out),

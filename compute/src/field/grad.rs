@@ -75,6 +75,22 @@ impl GradBuf {
         other.clear();
     }
 
+    /// Drops the gradients of voxels outside `trainable`: a local update's
+    /// frozen base (seed §3.3) keeps its values exactly.
+    pub fn retain_voxels(&mut self, trainable: &[bool]) {
+        let mut kept = Vec::with_capacity(self.touched.len());
+        for &v in &self.touched {
+            if trainable[v as usize] {
+                kept.push(v);
+            } else {
+                let o = v as usize * CHANNELS;
+                self.grid[o..o + CHANNELS].fill(0.0);
+                self.marked[v as usize / 64] &= !(1u64 << (v % 64));
+            }
+        }
+        self.touched = kept;
+    }
+
     /// Zeroes what the batch touched (cheap: only those voxels).
     pub fn clear(&mut self) {
         for &v in &self.touched {

@@ -7,6 +7,7 @@ mod grad;
 mod grid;
 mod occupancy;
 mod priors;
+mod refine;
 mod regularize;
 mod render;
 mod stage;
@@ -18,6 +19,7 @@ pub use grad::{GradBuf, SparseAdam};
 pub use grid::{AUX, CHANNELS, Corners, DENSITY, VoxelField, ray_aabb, sigmoid, softplus};
 pub use occupancy::Occupancy;
 pub use priors::{GeometryPriors, LinePrior, PlanePrior};
+pub use refine::{RefineConfig, refine_region};
 pub use render::{
     RayGradient, RayOutput, RayScratch, RenderSettings, backward_ray, point, render_ray,
 };

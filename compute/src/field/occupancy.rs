@@ -74,6 +74,20 @@ impl Occupancy {
         self.bits[(i[2] * self.dims[1] + i[1]) * self.dims[0] + i[0]]
     }
 
+    /// Marks the blocks holding any voxel of `voxels` (flags over a grid of
+    /// `dims`, the field's), so rays sample where a local update may put matter.
+    pub fn include_voxels(&mut self, dims: [usize; 3], voxels: &[bool]) {
+        for (i, _) in voxels.iter().enumerate().filter(|(_, v)| **v) {
+            let xyz = [
+                i % dims[0],
+                (i / dims[0]) % dims[1],
+                i / (dims[0] * dims[1]),
+            ];
+            let b = xyz.map(|c| c / self.block);
+            self.bits[(b[2] * self.dims[1] + b[1]) * self.dims[0] + b[0]] = true;
+        }
+    }
+
     /// Share of blocks marked occupied.
     pub fn fraction(&self) -> f64 {
         self.bits.iter().filter(|b| **b).count() as f64 / self.bits.len().max(1) as f64

@@ -27,6 +27,9 @@ pub(super) struct Stage<'a> {
     pub depth_rays: &'a [(usize, f32)],
     /// Set by another thread to stop training before its next iteration.
     pub cancel: Option<&'a AtomicBool>,
+    /// Per voxel: whether it may change. `Some` freezes every other voxel and
+    /// the background (the local update of seed equation 18).
+    pub trainable: Option<&'a [bool]>,
 }
 
 impl Stage<'_> {
@@ -134,6 +137,10 @@ impl Stage<'_> {
                     self.config.gamma_line,
                     first,
                 );
+            }
+            if let Some(keep) = self.trainable {
+                first.retain_voxels(keep);
+                first.background.fill(0.0);
             }
             adam.step(field, &mut background.data, first);
             first.clear();

@@ -168,38 +168,13 @@ pub fn train(
 ) -> Result<TrainedField, TrainError> {
     check_inputs(views, config)?;
     let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
-    let weights: Vec<f32> = views
-        .iter()
-        .flat_map(|v| v.sampling.iter().copied())
-        .collect();
-    let sampler = RaySampler::new(&weights);
-    let offsets: Vec<usize> = views
-        .iter()
-        .scan(0, |acc, v| {
-            let o = *acc;
-            *acc += v.rgb.len();
-            Some(o)
-        })
-        .collect();
-
+    let pool = RayPool::new(views);
     let [lo, hi] = config.bounds;
     let c = config.coarse.voxel_size;
     let dims = [0, 1, 2].map(|k| (((hi[k] - lo[k]) / c).ceil() as usize).max(2));
     let mut field = VoxelField::empty(dims, lo, c, config.alpha_init);
     let mut background = Background::new(32, 16);
-    let depth_rays: Vec<(usize, f32)> = views
-        .iter()
-        .zip(&offsets)
-        .flat_map(|(v, &o)| v.depth_prior.iter().map(move |&(p, t)| (o + p, t)))
-        .collect();
-    let mut stage = Stage {
-        views,
-        sampler: &sampler,
-        offsets: &offsets,
-        config,
-        depth_rays: &depth_rays,
-        cancel,
-    };
+    let mut stage = pool.stage(views, config, cancel, None);
     let coarse_settings = settings_for(&field, config);
     if !any_ray_hits(views, &field, &coarse_settings) {
         return Err(TrainError::NoRayHitsBounds);
@@ -263,6 +238,59 @@ pub fn train(
     })
 }
 
+/// Every pixel of every view as one ray index, with its sampling weight, and
+/// the pixels with a stereo depth.
+pub(super) struct RayPool {
+    sampler: RaySampler,
+    offsets: Vec<usize>,
+    depth_rays: Vec<(usize, f32)>,
+}
+
+impl RayPool {
+    pub fn new(views: &[TrainView]) -> Self {
+        let weights: Vec<f32> = views
+            .iter()
+            .flat_map(|v| v.sampling.iter().copied())
+            .collect();
+        let offsets: Vec<usize> = views
+            .iter()
+            .scan(0, |acc, v| {
+                let o = *acc;
+                *acc += v.rgb.len();
+                Some(o)
+            })
+            .collect();
+        let depth_rays = views
+            .iter()
+            .zip(&offsets)
+            .flat_map(|(v, &o)| v.depth_prior.iter().map(move |&(p, t)| (o + p, t)))
+            .collect();
+        Self {
+            sampler: RaySampler::new(&weights),
+            offsets,
+            depth_rays,
+        }
+    }
+
+    pub fn stage<'a>(
+        &'a self,
+        views: &'a [TrainView],
+        config: &'a TrainConfig,
+        cancel: Option<&'a AtomicBool>,
+        trainable: Option<&'a [bool]>,
+    ) -> Stage<'a> {
+        Stage {
+            views,
+            sampler: &self.sampler,
+            offsets: &self.offsets,
+            config,
+            depth_rays: &self.depth_rays,
+            cancel,
+            trainable,
+        }
+    }
+}
+
 /// Half-voxel steps, as DVGO and Plenoxels march.
 pub fn settings_for(field: &VoxelField, config: &TrainConfig) -> RenderSettings {
     RenderSettings {
@@ -272,7 +300,7 @@ pub fn settings_for(field: &VoxelField, config: &TrainConfig) -> RenderSettings 
     }
 }
 
-fn check_inputs(views: &[TrainView], config: &TrainConfig) -> Result<(), TrainError> {
+pub(super) fn check_inputs(views: &[TrainView], config: &TrainConfig) -> Result<(), TrainError> {
     if views.is_empty() {
         return Err(TrainError::NoViews);
     }

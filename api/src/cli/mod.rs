@@ -4,6 +4,10 @@ use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
+mod compute;
+
+pub use compute::{ReconstructArgs, RenderArgs, UpdateArgs};
+
 #[derive(Debug, Parser)]
 #[command(
     name = "twinvault",
@@ -51,6 +55,8 @@ pub enum Command {
     Synth(SynthArgs),
     /// Train the initial twin on an epoch's images: a new version with field, mesh, metrics.
     Reconstruct(ReconstructArgs),
+    /// Follow a new epoch: localize, detect change, re-fit only what changed, fuse the mesh.
+    Update(UpdateArgs),
     /// Novel views of a version for given cameras: PNG images, depth as 16-bit PNG (mm).
     Render(RenderArgs),
     /// Versions of an asset, newest first.
@@ -174,54 +180,6 @@ pub struct SynthArgs {
     pub width: u32,
     #[arg(long, default_value_t = 240)]
     pub height: u32,
-    #[arg(long)]
-    pub out: PathBuf,
-}
-
-#[derive(Debug, Args)]
-pub struct ReconstructArgs {
-    #[arg(long)]
-    pub asset: String,
-    /// The epoch's date, YYYY-MM-DD.
-    #[arg(long)]
-    pub epoch: String,
-    /// Train on this many frames, spread evenly over the epoch (default: all).
-    #[arg(long)]
-    pub views: Option<usize>,
-    /// Histogram equalisation instead of frequency enhancement.
-    #[arg(long)]
-    pub no_freq: bool,
-    /// No plane and line priors.
-    #[arg(long)]
-    pub no_geo: bool,
-    /// Every pixel equally likely as a ray, instead of saliency sampling.
-    #[arg(long)]
-    pub uniform_sampling: bool,
-    /// The box to reconstruct, metres: x0,y0,z0,x1,y1,z1 (default: the reference geometry's).
-    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
-    pub bounds: Option<Vec<f64>>,
-    /// Seed of ray sampling.
-    #[arg(long)]
-    pub seed: Option<u64>,
-    /// Multiplies the training iterations of both stages (quick runs: 0.05).
-    #[arg(long, default_value_t = 1.0)]
-    pub iterations_scale: f64,
-    /// Rays per training batch (default: the training config's).
-    #[arg(long)]
-    pub rays_per_batch: Option<usize>,
-}
-
-#[derive(Debug, Args)]
-pub struct RenderArgs {
-    #[arg(long)]
-    pub asset: String,
-    /// A ref, tag, named version or version id.
-    #[arg(long, default_value = "main")]
-    pub version: String,
-    /// The cameras: a transforms.json file (or the folder holding one).
-    #[arg(long)]
-    pub cameras: PathBuf,
-    /// One PNG per frame, named after its image; depth in DIR/depth/.
     #[arg(long)]
     pub out: PathBuf,
 }
