@@ -5,9 +5,10 @@
 //! `stereo` (plane-sweep depths between posed views), `field` (the voxel
 //! radiance field, equations 5–8), `mesh` (marching cubes), `metrics`
 //! (Chamfer, F1, PSNR) and `reconstruct`, which chains them; `change`
-//! (equations 15–17 and a dense CRF) compares a new epoch with the twin.
-//! `jobs` load records, call them and commit a version. Localization, the
-//! local update and fusion arrive with the update issue.
+//! (equations 15–17 and a dense CRF) compares a new epoch with the twin;
+//! `localize` (equations 9–14) poses a new image against the twin and gives its
+//! pixels' scene coordinates. `jobs` load records, call them and commit a
+//! version. The local update and fusion arrive with the update issue.
 //!
 //! ```
 //! use twinvault_compute::freq::{EnhanceConfig, ImageF32, enhance};
@@ -25,6 +26,7 @@ pub mod field;
 pub mod freq;
 pub mod inputs;
 pub mod jobs;
+pub mod localize;
 pub mod mesh;
 pub mod metrics;
 pub mod reconstruct;

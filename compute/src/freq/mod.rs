@@ -17,7 +17,7 @@
 
 mod enhance;
 mod equalize;
-mod fft2;
+pub(crate) mod fft2;
 mod image;
 mod saliency;
 mod sampling;
