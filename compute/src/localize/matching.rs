@@ -5,12 +5,11 @@
 
 use rayon::prelude::*;
 
+use super::patch::Template;
 use super::spatial::Plane;
+use super::surface::world_at;
 use crate::field::PinholeCamera;
 
-/// A feature patch whose standard deviation is below this carries no structure
-/// to match (contrast-normalised features have unit deviation on texture).
-const MIN_FEATURE_STD: f32 = 0.1;
 /// Half-size of the window searched at each level finer than the coarsest.
 const REFINE_RADIUS: isize = 2;
 /// Half-size, in lattice nodes, of the median vote on coarse displacements.
@@ -64,19 +63,27 @@ pub fn match_lattice(
     let coarse_radius = (p.search_radius_px / f64::from(1u32 << top))
         .ceil()
         .max(1.0) as isize;
-    let coarse: Vec<Option<(isize, isize)>> = nodes
-        .par_iter()
-        .map(|&(i, j)| {
-            coarse_search(
-                &new[top],
-                &reference[top],
-                xs[i],
-                ys[j],
-                top,
-                coarse_radius,
-                p,
-            )
+    // Several nodes fall in one coarse pixel; each coarse pixel is searched once.
+    let (cw, ch) = (new[top].width, new[top].height);
+    let coarse_index = |x: usize, y: usize| ((y >> top).min(ch - 1)) * cw + (x >> top).min(cw - 1);
+    let mut wanted = vec![false; cw * ch];
+    for &(i, j) in &nodes {
+        wanted[coarse_index(xs[i], ys[j])] = true;
+    }
+    let by_pixel: Vec<Option<(isize, isize)>> = (0..cw * ch)
+        .into_par_iter()
+        .map(|c| {
+            wanted[c]
+                .then(|| {
+                    coarse_search(&new[top], &reference[top], c % cw, c / cw, coarse_radius, p)
+                })
+                .flatten()
+                .map(|(dx, dy)| (dx << top, dy << top))
         })
+        .collect();
+    let coarse: Vec<Option<(isize, isize)>> = nodes
+        .iter()
+        .map(|&(i, j)| by_pixel[coarse_index(xs[i], ys[j])])
         .collect();
     let (nx, ny) = (xs.len() as isize, ys.len() as isize);
     nodes
@@ -102,18 +109,17 @@ pub fn match_lattice(
         .collect()
 }
 
-/// The best displacement (level-0 pixels) of the node at `(x, y)` on `level`,
+/// The best displacement (pixels of its level) of coarse pixel `(cx, cy)`,
 /// `None` where there is no structure or the runner-up peak is nearly as good.
 fn coarse_search(
     new: &Plane,
     reference: &Plane,
-    x: usize,
-    y: usize,
-    level: usize,
+    cx: usize,
+    cy: usize,
     radius: isize,
     p: &MatchParams,
 ) -> Option<(isize, isize)> {
-    let (cx, cy) = ((x >> level) as isize, (y >> level) as isize);
+    let (cx, cy) = (cx as isize, cy as isize);
     let template = Template::new(new, cx, cy, p.patch_radius)?;
     let mut scored = Vec::with_capacity(((2 * radius + 1) * (2 * radius + 1)) as usize);
     for dy in -radius..=radius {
@@ -129,7 +135,7 @@ fn coarse_search(
         .filter(|s| (s.1 - bx).abs() > 1 || (s.2 - by).abs() > 1)
         .map(|s| s.0)
         .fold(f32::NEG_INFINITY, f32::max);
-    (best - runner_up >= p.uniqueness_margin).then_some((bx << level, by << level))
+    (best - runner_up >= p.uniqueness_margin).then_some((bx, by))
 }
 
 /// Component-wise median of the valid coarse displacements around node `(i, j)`.
@@ -227,98 +233,4 @@ fn best_in(
         .flat_map(|dy| (-radius..=radius).map(move |dx| (px + dx, py + dy)))
         .filter_map(|(qx, qy)| template.score(plane, qx, qy).map(|s| (s, qx, qy)))
         .max_by(|a, b| a.0.total_cmp(&b.0))
-}
-
-/// The bilinear world point at fractional pixel index `(fx, fy)`; `None` where a
-/// corner shows nothing or the corners straddle a depth edge (spread beyond
-/// eight pixel footprints).
-fn world_at(
-    coords: &[Option<[f32; 3]>],
-    w: usize,
-    h: usize,
-    fx: f64,
-    fy: f64,
-    camera: &PinholeCamera,
-) -> Option<[f64; 3]> {
-    if fx < 0.0 || fy < 0.0 || fx > (w - 1) as f64 || fy > (h - 1) as f64 {
-        return None;
-    }
-    let (x0, y0) = (fx.floor() as usize, fy.floor() as usize);
-    let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
-    let (ax, ay) = (fx - x0 as f64, fy - y0 as f64);
-    let corner = |x: usize, y: usize| coords[y * w + x].map(|c| c.map(f64::from));
-    let corners = [
-        corner(x0, y0)?,
-        corner(x1, y0)?,
-        corner(x0, y1)?,
-        corner(x1, y1)?,
-    ];
-    let weights = [
-        (1.0 - ax) * (1.0 - ay),
-        ax * (1.0 - ay),
-        (1.0 - ax) * ay,
-        ax * ay,
-    ];
-    let mut world = [0.0; 3];
-    for (c, wt) in corners.iter().zip(weights) {
-        for k in 0..3 {
-            world[k] += wt * c[k];
-        }
-    }
-    let dist = |a: &[f64; 3], b: &[f64; 3]| {
-        ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
-    };
-    let spread = corners.iter().map(|c| dist(c, &world)).fold(0.0, f64::max);
-    let footprint = dist(&world, &camera.centre()) / camera.fx.max(1e-9);
-    (spread <= 8.0 * footprint).then_some(world)
-}
-
-/// A mean-subtracted square patch of one plane, to correlate against others.
-struct Template {
-    values: Vec<f32>,
-    norm: f32,
-    radius: isize,
-}
-
-impl Template {
-    fn new(plane: &Plane, cx: isize, cy: isize, radius: usize) -> Option<Self> {
-        let r = radius as isize;
-        let mut values: Vec<f32> = (-r..=r)
-            .flat_map(|dy| (-r..=r).map(move |dx| (dx, dy)))
-            .map(|(dx, dy)| plane.at(cx + dx, cy + dy))
-            .collect();
-        let mean = values.iter().sum::<f32>() / values.len() as f32;
-        values.iter_mut().for_each(|v| *v -= mean);
-        let norm = values.iter().map(|v| v * v).sum::<f32>().sqrt();
-        let floor = MIN_FEATURE_STD * (values.len() as f32).sqrt();
-        (norm >= floor).then_some(Self {
-            values,
-            norm,
-            radius: r,
-        })
-    }
-
-    /// NCC with the patch of `plane` centred at `(cx, cy)`; `None` when that centre
-    /// is outside the plane or the patch is flat.
-    fn score(&self, plane: &Plane, cx: isize, cy: isize) -> Option<f32> {
-        if cx < 0 || cy < 0 || cx >= plane.width as isize || cy >= plane.height as isize {
-            return None;
-        }
-        let r = self.radius;
-        let (mut sum, mut sum_sq, mut cross) = (0.0f32, 0.0f32, 0.0f32);
-        let mut k = 0;
-        for dy in -r..=r {
-            for dx in -r..=r {
-                let b = plane.at(cx + dx, cy + dy);
-                sum += b;
-                sum_sq += b * b;
-                cross += self.values[k] * b;
-                k += 1;
-            }
-        }
-        let n = self.values.len() as f32;
-        let var = sum_sq - sum * sum / n;
-        let floor = MIN_FEATURE_STD * MIN_FEATURE_STD * n;
-        (var >= floor).then(|| cross / (self.norm * var.sqrt()))
-    }
 }

@@ -55,13 +55,20 @@
 //! assert_eq!(found.coords.len(), 128 * 96);
 //! ```
 
+mod checks;
+mod confidence;
 mod frequency;
 mod fusion_gate;
 mod matching;
+mod patch;
 mod pipeline;
 mod pnp;
+mod pose;
 mod spatial;
+mod surface;
 
+#[cfg(test)]
+mod illumination_tests;
 #[cfg(test)]
 mod test_scene;
 #[cfg(test)]

@@ -1,18 +1,18 @@
 //! The localization loop: render, features, gate, match, robust PnP, re-render,
 //! until the pose stops moving; then X̂, equation 13's model term and confidence.
 
+use super::checks::{checked_render, luminance_plane, validate};
+use super::confidence::{confidence_map, model_distance};
 use super::fusion_gate::{BranchFeatures, fuse, gates};
 use super::matching::{Match, MatchParams, match_lattice};
-use super::pnp::{Intrinsics, Pose, RansacParams, huber, inliers, ransac, refine};
-use super::spatial::Plane;
+use super::pnp::{RansacParams, huber, inliers, ransac, refine};
+use super::pose::{Intrinsics, Pose};
 use super::{Localization, LocalizeConfig, LocalizeError, ReferenceView};
 use crate::field::PinholeCamera;
 use crate::freq::ImageF32;
 
 /// Levenberg–Marquardt iterations of each refinement on the inliers.
 const REFINE_ITERATIONS: usize = 20;
-/// Half-size, in lattice nodes, of the window the confidence map averages.
-const CONFIDENCE_RADIUS: isize = 2;
 
 /// Localizes `image`, taken near `prior` (whose intrinsics and size it shares),
 /// against the twin that `render` draws from any camera.
@@ -151,151 +151,4 @@ fn rms_px(pose: &Pose, k: &Intrinsics, matches: &[Match]) -> f64 {
         .map(|r| r.norm_squared())
         .sum();
     (sum / matches.len().max(1) as f64).sqrt()
-}
-
-/// Equation 13's `dist(X, P)` for one match: its twin point against the twin
-/// point the refined render puts under its pixel.
-fn model_distance(m: &Match, view: &ReferenceView) -> Option<f64> {
-    let (x, y) = (m.pixel[0].floor() as usize, m.pixel[1].floor() as usize);
-    let w = view.image.width;
-    let seen = (*view.coords.get(y * w + x)?)?;
-    Some(
-        (0..3)
-            .map(|c| (m.world[c] - f64::from(seen[c])).powi(2))
-            .sum::<f64>()
-            .sqrt(),
-    )
-}
-
-/// Per-pixel inlier support: each inlier node weighs `exp(−(r/τ)²) / (1 + (d/δ)²)`
-/// (reprojection residual `r`, model distance `d`), averaged over a window of nodes.
-fn confidence_map(
-    kept: &[Match],
-    model: &[Option<f64>],
-    pose: &Pose,
-    k: &Intrinsics,
-    view: &ReferenceView,
-    cfg: &LocalizeConfig,
-) -> Vec<f32> {
-    let (w, h) = (view.image.width, view.image.height);
-    let step = cfg.lattice_step.max(1);
-    let (nx, ny) = (nodes_along(w, step) as isize, nodes_along(h, step) as isize);
-    let mut support = vec![0.0f64; (nx * ny) as usize];
-    for (m, d) in kept.iter().zip(model) {
-        let (Some(r), Some(d)) = (k.residual(pose, m), d) else {
-            continue;
-        };
-        let weight = (-(r.norm() / cfg.inlier_threshold_px).powi(2)).exp()
-            / (1.0 + (d / cfg.huber_delta_m).powi(2));
-        support[m.node.1 * nx as usize + m.node.0] = weight;
-    }
-    let window = ((2 * CONFIDENCE_RADIUS + 1) * (2 * CONFIDENCE_RADIUS + 1)) as f64;
-    let averaged: Vec<f64> = (0..ny)
-        .flat_map(|j| (0..nx).map(move |i| (i, j)))
-        .map(|(i, j)| {
-            let mut sum = 0.0;
-            for vj in (j - CONFIDENCE_RADIUS).max(0)..(j + CONFIDENCE_RADIUS + 1).min(ny) {
-                for vi in (i - CONFIDENCE_RADIUS).max(0)..(i + CONFIDENCE_RADIUS + 1).min(nx) {
-                    sum += support[(vj * nx + vi) as usize];
-                }
-            }
-            sum / window
-        })
-        .collect();
-    // The nearest node to coordinate c is round((c − step/2) / step) = ⌊c / step⌋.
-    let node_of = |c: usize, n: isize| ((c / step) as isize).clamp(0, n - 1);
-    (0..w * h)
-        .map(|p| {
-            if view.coords[p].is_none() {
-                return 0.0;
-            }
-            let (i, j) = (node_of(p % w, nx), node_of(p / w, ny));
-            averaged[(j * nx + i) as usize] as f32
-        })
-        .collect()
-}
-
-fn nodes_along(len: usize, step: usize) -> usize {
-    (0..)
-        .map(|k| step / 2 + k * step)
-        .take_while(|&c| c < len)
-        .count()
-}
-
-fn luminance_plane(image: &ImageF32) -> Result<Plane, LocalizeError> {
-    let (w, h) = (image.width, image.height);
-    if image.channels == 0 || image.data.len() != w * h * image.channels {
-        return Err(LocalizeError::BadInput(format!(
-            "image data holds {} values, not {w}×{h}×{}",
-            image.data.len(),
-            image.channels
-        )));
-    }
-    Plane::new(w, h, image.luminance())
-        .ok_or_else(|| LocalizeError::BadInput("luminance size".into()))
-}
-
-fn checked_render(
-    render: &(dyn Fn(&PinholeCamera) -> ReferenceView + Sync),
-    camera: &PinholeCamera,
-) -> Result<ReferenceView, LocalizeError> {
-    let view = render(camera);
-    let (w, h) = (camera.width, camera.height);
-    if view.image.width != w || view.image.height != h || view.coords.len() != w * h {
-        return Err(LocalizeError::BadInput(format!(
-            "render gave a {}×{} image and {} coordinates for a {w}×{h} camera",
-            view.image.width,
-            view.image.height,
-            view.coords.len()
-        )));
-    }
-    Ok(view)
-}
-
-fn validate(
-    image: &ImageF32,
-    prior: &PinholeCamera,
-    cfg: &LocalizeConfig,
-) -> Result<(), LocalizeError> {
-    let bad = |what: String| Err(LocalizeError::BadInput(what));
-    if image.width != prior.width || image.height != prior.height {
-        return bad(format!(
-            "image is {}×{}, the prior camera {}×{}",
-            image.width, image.height, prior.width, prior.height
-        ));
-    }
-    if cfg.levels == 0 || cfg.levels > 8 || (image.width.min(image.height) >> (cfg.levels - 1)) < 4
-    {
-        return bad(format!(
-            "{} levels for a {}×{} image",
-            cfg.levels, image.width, image.height
-        ));
-    }
-    if cfg.patch < 2 || cfg.stride == 0 || cfg.stride > cfg.patch {
-        return bad(format!("patch {} with stride {}", cfg.patch, cfg.stride));
-    }
-    if cfg.lattice_step == 0
-        || cfg.patch_radius == 0
-        || cfg.outer_iterations == 0
-        || cfg.min_matches < 4
-    {
-        return bad(
-            "lattice step, patch radius, outer iterations must be positive, min matches ≥ 4".into(),
-        );
-    }
-    let positive = [
-        cfg.search_radius_px,
-        cfg.refine_search_radius_px,
-        cfg.inlier_threshold_px,
-        cfg.huber_delta_px,
-        cfg.huber_delta_m,
-        cfg.max_rms_px,
-    ];
-    if positive.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
-        return bad("radii, thresholds and Huber deltas must be positive".into());
-    }
-    if !(prior.fx > 0.0 && prior.fy > 0.0) {
-        return bad(format!("focal lengths {} {}", prior.fx, prior.fy));
-    }
-    Ok(())
 }

@@ -1,6 +1,8 @@
 //! An analytic scene for the localization tests: a textured wall with a box
 //! standing out of it and a floor, ray-cast exactly from any camera.
 
+use rayon::prelude::*;
+
 use super::ReferenceView;
 use crate::field::PinholeCamera;
 use crate::freq::ImageF32;
@@ -23,20 +25,21 @@ impl Scene {
     /// Grey image (2×2 supersampled) and the exact world point of each pixel centre.
     pub fn render(&self, camera: &PinholeCamera) -> ReferenceView {
         let (w, h) = (camera.width, camera.height);
-        let mut image = ImageF32::filled(w, h, 1, 0.0);
-        let mut coords = vec![None; w * h];
-        for y in 0..h {
-            for x in 0..w {
-                let centre = camera.ray(x, y);
-                coords[y * w + x] = self.hit(&centre).map(|p| p.map(|c| c as f32));
+        let pixels: Vec<(f32, Option<[f32; 3]>)> = (0..w * h)
+            .into_par_iter()
+            .map(|p| {
+                let (x, y) = (p % w, p / w);
+                let world = self.hit(&camera.ray(x, y)).map(|q| q.map(|c| c as f32));
                 let mut sum = 0.0;
                 for (sx, sy) in [(0.25, 0.25), (0.75, 0.25), (0.25, 0.75), (0.75, 0.75)] {
                     let ray = camera.ray_at(x as f64 + sx, y as f64 + sy);
-                    sum += self.hit(&ray).map_or(0.05, |p| self.shade(p));
+                    sum += self.hit(&ray).map_or(0.05, |q| self.shade(q));
                 }
-                image.data[y * w + x] = (sum / 4.0) as f32;
-            }
-        }
+                ((sum / 4.0) as f32, world)
+            })
+            .collect();
+        let image = ImageF32::from_grey(w, h, pixels.iter().map(|p| p.0).collect());
+        let coords = pixels.iter().map(|p| p.1).collect();
         ReferenceView {
             camera: *camera,
             image,

@@ -4,16 +4,14 @@ use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 use nalgebra::{Rotation3, Vector3};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 
+use super::pose::Pose;
 use super::test_scene::Scene;
 use super::*;
-use crate::localize::pnp::Pose;
 
-const SCENE: Scene = Scene { texture_seed: 7 };
+pub(super) const SCENE: Scene = Scene { texture_seed: 7 };
 
-fn camera(centre: [f64; 3], axis_angle: [f64; 3]) -> PinholeCamera {
+pub(super) fn camera(centre: [f64; 3], axis_angle: [f64; 3]) -> PinholeCamera {
     let r = Rotation3::new(Vector3::from(axis_angle));
     let mut c2w = [[0.0; 4]; 4];
     for row in 0..3 {
@@ -34,12 +32,12 @@ fn camera(centre: [f64; 3], axis_angle: [f64; 3]) -> PinholeCamera {
     }
 }
 
-fn truth() -> PinholeCamera {
+pub(super) fn truth() -> PinholeCamera {
     camera([0.3, -0.2, 0.0], [0.02, -0.05, 0.01])
 }
 
 /// `cam` moved by `offset` metres and turned by `turn_deg` about `axis`.
-fn perturbed(
+pub(super) fn perturbed(
     cam: &PinholeCamera,
     offset: [f64; 3],
     axis: [f64; 3],
@@ -57,12 +55,12 @@ fn perturbed(
 }
 
 /// The 20 cm, 2° prior of the convergence tests.
-fn near_prior() -> PinholeCamera {
+pub(super) fn near_prior() -> PinholeCamera {
     perturbed(&truth(), [0.12, -0.1, 0.13], [0.3, 1.0, 0.2], 2.0)
 }
 
 /// Translation (m) and rotation (°) between two cameras.
-fn pose_error(a: &PinholeCamera, b: &PinholeCamera) -> (f64, f64) {
+pub(super) fn pose_error(a: &PinholeCamera, b: &PinholeCamera) -> (f64, f64) {
     let (pa, pb) = (Pose::of_camera(a), Pose::of_camera(b));
     (
         (pa.centre() - pb.centre()).norm(),
@@ -71,7 +69,10 @@ fn pose_error(a: &PinholeCamera, b: &PinholeCamera) -> (f64, f64) {
 }
 
 /// MAE (m) over pixels both maps cover, and recall@5 cm over every true pixel.
-fn coordinate_errors(found: &[Option<[f32; 3]>], truth: &[Option<[f32; 3]>]) -> (f64, f64) {
+pub(super) fn coordinate_errors(
+    found: &[Option<[f32; 3]>],
+    truth: &[Option<[f32; 3]>],
+) -> (f64, f64) {
     let (mut sum, mut both, mut within, mut total) = (0.0, 0usize, 0usize, 0usize);
     for (f, t) in found.iter().zip(truth) {
         let Some(t) = t else { continue };
@@ -94,7 +95,7 @@ fn coordinate_errors(found: &[Option<[f32; 3]>], truth: &[Option<[f32; 3]>]) -> 
 
 /// Localizes `image` from `prior`, returning the result and the time spent
 /// outside the render closure.
-fn timed(
+pub(super) fn timed(
     image: &ImageF32,
     prior: &PinholeCamera,
     scene: Scene,
@@ -114,18 +115,6 @@ fn timed(
     let total = t.elapsed();
     let spent = rendering.lock().map(|s| *s).unwrap_or_default();
     (out, total.saturating_sub(spent))
-}
-
-/// `gain · I^gamma + N(0, noise²)`, quantised to 8 bits.
-fn relit(image: &ImageF32, gain: f32, gamma: f32, noise: f32, seed: u64) -> ImageF32 {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut out = image.clone();
-    for v in &mut out.data {
-        let (a, b): (f32, f32) = (rng.r#gen::<f32>().max(1e-9), rng.r#gen());
-        let normal = (-2.0 * a.ln()).sqrt() * (std::f32::consts::TAU * b).cos();
-        *v = ((gain * v.powf(gamma) + noise * normal).clamp(0.0, 1.0) * 255.0).round() / 255.0;
-    }
-    out
 }
 
 #[test]
@@ -170,126 +159,6 @@ fn converges_from_a_prior_off_by_20_cm_and_2_degrees() {
     );
 }
 
-/// MAE and recall of a localization against the true coordinates; `None` when it failed.
-fn scored(
-    found: &Result<Localization, LocalizeError>,
-    truth: &[Option<[f32; 3]>],
-) -> Option<(f64, f64)> {
-    found
-        .as_ref()
-        .ok()
-        .map(|f| coordinate_errors(&f.coords, truth))
-}
-
-#[test]
-fn changed_illumination_localizes_and_the_fused_branch_keeps_up() {
-    let truth = truth();
-    let clean = SCENE.render(&truth);
-    let variants = [
-        (
-            "gain 0.5, gamma 1.5, noise 0.02",
-            relit(&clean.image, 0.5, 1.5, 0.02, 1),
-        ),
-        ("low light", relit(&clean.image, 0.08, 1.2, 0.006, 2)),
-    ];
-    for (name, image) in &variants {
-        let mut maes = Vec::new();
-        for branch in [Branch::Spatial, Branch::Frequency, Branch::Fused] {
-            let cfg = LocalizeConfig {
-                branch,
-                ..LocalizeConfig::default()
-            };
-            let (found, took) = timed(image, &near_prior(), SCENE, &cfg);
-            let score = scored(&found, &clean.coords);
-            match &found {
-                Ok(f) => {
-                    let (et, er) = pose_error(&f.camera, &truth);
-                    println!(
-                        "{name}, {branch:?}: pose {:.1} mm {:.3}°, MAE {:.1} mm, recall {:.3}, {} matches {} inliers, gates {:?}, {:.0} ms",
-                        et * 1e3,
-                        er,
-                        score.map_or(f64::NAN, |s| s.0 * 1e3),
-                        score.map_or(f64::NAN, |s| s.1),
-                        f.matches,
-                        f.inliers,
-                        f.gates,
-                        took.as_secs_f64() * 1e3
-                    );
-                }
-                Err(e) => println!("{name}, {branch:?}: failed: {e}"),
-            }
-            maes.push(score.map_or(f64::INFINITY, |s| s.0));
-        }
-        let (fused, worst) = (maes[2], maes[0].max(maes[1]));
-        let fused_score = scored(
-            &timed(image, &near_prior(), SCENE, &LocalizeConfig::default()).0,
-            &clean.coords,
-        );
-        let (_, recall) = fused_score.expect("the fused branch localizes");
-        assert!(
-            fused < 0.03 && recall > 0.85,
-            "{name}: fused MAE {fused} recall {recall}"
-        );
-        assert!(
-            fused <= worst + 0.005,
-            "{name}: fused {fused} against branches {maes:?}"
-        );
-    }
-}
-
-#[test]
-fn equation_9_is_invariant_to_a_global_gain_and_offset() {
-    let image = SCENE.render(&truth()).image;
-    let plane = Plane::new(image.width, image.height, image.luminance()).expect("sizes agree");
-    let dimmed = Plane::new(
-        plane.width,
-        plane.height,
-        plane.data.iter().map(|v| 0.5 * v + 0.1).collect(),
-    )
-    .expect("sizes agree");
-    let (a, b) = (
-        illumination_robust(&plane, 16, 8),
-        illumination_robust(&dimmed, 16, 8),
-    );
-    let scale = a.data.iter().fold(0.0f32, |m, v| m.max(v.abs()));
-    let worst = a
-        .data
-        .iter()
-        .zip(&b.data)
-        .fold(0.0f32, |m, (x, y)| m.max((x - y).abs()));
-    assert!(
-        scale > 0.1 && worst < 0.01 * scale,
-        "largest difference {worst} of {scale}"
-    );
-    // The same for one patch spectrum: the standardised magnitudes agree bin by bin.
-    use rustfft::num_complex::Complex32;
-    let spectrum: Vec<Complex32> = (0..256)
-        .map(|k| Complex32::new(((k * 37) % 17) as f32 / 17.0, ((k * 11) % 5) as f32 / 5.0))
-        .collect();
-    let mut scaled: Vec<Complex32> = spectrum.iter().map(|c| c * 0.5).collect();
-    scaled[0] += Complex32::new(0.1 * 256.0, 0.0);
-    let mut original = spectrum.clone();
-    standardise_magnitude(&mut original);
-    standardise_magnitude(&mut scaled);
-    for (x, y) in original.iter().zip(&scaled) {
-        assert!((x - y).norm() < 1e-3, "{x} vs {y}");
-    }
-    // A different structure does change it.
-    let other = Plane::new(
-        plane.width,
-        plane.height,
-        plane.data.iter().rev().copied().collect(),
-    )
-    .expect("sizes agree");
-    let c = illumination_robust(&other, 16, 8);
-    let differs = a
-        .data
-        .iter()
-        .zip(&c.data)
-        .fold(0.0f32, |m, (x, y)| m.max((x - y).abs()));
-    assert!(differs > 0.2 * scale, "{differs}");
-}
-
 #[test]
 fn a_prior_off_by_2_m_fails_on_its_inliers() {
     let truth = truth();
@@ -325,7 +194,7 @@ fn an_unrelated_structure_fails_on_its_inliers() {
 
 #[test]
 fn the_same_inputs_give_the_same_output() {
-    let image = relit(&SCENE.render(&truth()).image, 0.7, 1.2, 0.01, 3);
+    let image = super::illumination_tests::relit(&SCENE.render(&truth()).image, 0.7, 1.2, 0.01, 3);
     let render = |c: &PinholeCamera| SCENE.render(c);
     let cfg = LocalizeConfig::default();
     let first = localize(&image, &near_prior(), &render, &cfg);
@@ -362,4 +231,25 @@ fn bad_input_names_what_is_wrong() {
         matches!(&err, Err(LocalizeError::BadInput(why)) if why.contains("render")),
         "{err:?}"
     );
+}
+
+/// Prints the time per 320×240 image outside the render closure (the least of
+/// three runs, as other tests and processes share the cores); asserts nothing
+/// about it, only that the runs agree.
+#[test]
+fn time_per_image_is_printed() {
+    let image = SCENE.render(&truth()).image;
+    let runs: Vec<(Result<Localization, LocalizeError>, Duration)> = (0..3)
+        .map(|_| timed(&image, &near_prior(), SCENE, &LocalizeConfig::default()))
+        .collect();
+    let least = runs.iter().map(|r| r.1).min().unwrap_or_default();
+    let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
+    println!(
+        "time per image: {:.0} ms without rendering ({} rounds, {} rayon threads, load {})",
+        least.as_secs_f64() * 1e3,
+        runs[0].0.as_ref().map_or(0, |f| f.iterations),
+        rayon::current_num_threads(),
+        load.split_whitespace().next().unwrap_or("?")
+    );
+    assert!(runs.iter().all(|r| r.0 == runs[0].0));
 }
