@@ -3,14 +3,16 @@
 //! statistics of both branches of the new image and of the render.
 //!
 //! No trained weights exist for `MLP^(l)` of equation 11, so it is replaced by a
-//! fixed function of the same pooled inputs: the pooled local contrast
-//! `GAP(σ_local)` of each branch, compared between the new image and the render.
-//! A branch whose contrast disagrees by a factor `e^d` between the two is the one
-//! the illumination change reached; with `d_s`, `d_f` the spatial and frequency
-//! disagreements, `g = sigmoid(bias + slope · (d_f − d_s))`. Under stable
-//! illumination (`d_s ≈ d_f ≈ 0`) the positive bias favours the spatial branch,
-//! as the seed describes; a gain or low light moves the weight to the frequency
-//! branch, whose standardised spectrum is gain-invariant by construction.
+//! fixed function of the same pooled inputs, compared between the new image and
+//! the render: how far apart, as `|ln(new / render)|`, the pooled brightness
+//! `GAP(I)` and the pooled local contrast `GAP(σ_local)` of each branch are. A
+//! branch whose statistics disagree is the one the illumination change reached.
+//! With `d_s` the spatial branch's brightness and contrast disagreements summed
+//! and `d_f` the frequency branch's contrast disagreement (its brightness is
+//! zero by construction), `g = sigmoid(bias + slope · (d_f − d_s))`. Under
+//! stable illumination (`d_s ≈ d_f ≈ 0`) the positive bias favours the spatial
+//! branch, as the seed describes; a gain, a gamma or low light moves the weight
+//! to the frequency branch, whose standardised spectrum is gain-invariant.
 
 use super::frequency::illumination_robust;
 use super::spatial::{NormalisedLevel, Plane, contrast_normalise, pyramid, smooth};
@@ -55,8 +57,13 @@ pub fn gates(new: &BranchFeatures, reference: &BranchFeatures, cfg: &LocalizeCon
         Branch::Frequency => vec![0.0; cfg.levels],
         Branch::Fused => (0..cfg.levels)
             .map(|l| {
-                let d_spatial = disagreement(&new.spatial[l], &reference.spatial[l]);
-                let d_frequency = disagreement(&new.frequency[l], &reference.frequency[l]);
+                let (new_s, ref_s) = (&new.spatial[l], &reference.spatial[l]);
+                let d_spatial = log_ratio(new_s.mean, ref_s.mean)
+                    + log_ratio(new_s.local_std.mean(), ref_s.local_std.mean());
+                let d_frequency = log_ratio(
+                    new.frequency[l].local_std.mean(),
+                    reference.frequency[l].local_std.mean(),
+                );
                 let z = cfg.gate_bias + cfg.gate_slope * (d_frequency - d_spatial);
                 1.0 / (1.0 + (-z).exp())
             })
@@ -64,11 +71,9 @@ pub fn gates(new: &BranchFeatures, reference: &BranchFeatures, cfg: &LocalizeCon
     }
 }
 
-/// `|ln(GAP(σ_new) / GAP(σ_ref))|`: how far apart the two images' pooled
-/// contrasts are, 0 when equal.
-fn disagreement(new: &NormalisedLevel, reference: &NormalisedLevel) -> f32 {
-    let (a, b) = (new.local_std.mean(), reference.local_std.mean());
-    (((a + 1e-9) / (b + 1e-9)).ln().abs()) as f32
+/// `|ln(a / b)|` of two pooled statistics: 0 when they agree.
+fn log_ratio(a: f64, b: f64) -> f32 {
+    ((a.abs() + 1e-9) / (b.abs() + 1e-9)).ln().abs() as f32
 }
 
 /// Equation 10 per level with the gate `g[l]`.

@@ -71,6 +71,11 @@ fn changed_illumination_localizes_and_the_fused_branch_keeps_up() {
             maes.push(score.map_or(f64::INFINITY, |s| s.0));
             if branch == Branch::Fused {
                 fused_recall = score.map(|s| s.1);
+                let gates = found.as_ref().map(|f| f.gates.clone()).unwrap_or_default();
+                assert!(
+                    gates.iter().all(|&g| g < 0.5),
+                    "{name}: the changed light must favour the frequency branch: {gates:?}"
+                );
             }
         }
         let (fused, worst) = (maes[2], maes[0].max(maes[1]));

@@ -95,6 +95,8 @@ pub fn pyramid(base: Plane, levels: usize) -> Vec<Plane> {
 pub struct NormalisedLevel {
     pub feature: Plane,
     pub local_std: Plane,
+    /// Mean of the plane before normalisation (its pooled brightness).
+    pub mean: f64,
 }
 
 /// `(v − local mean) / (local std + ε)` over a `(2r+1)²` window, ε a tenth of the
@@ -136,6 +138,7 @@ pub fn contrast_normalise(plane: &Plane, radius: usize) -> NormalisedLevel {
             data,
         },
         local_std,
+        mean: plane.mean(),
     }
 }
 

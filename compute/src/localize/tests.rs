@@ -253,3 +253,36 @@ fn time_per_image_is_printed() {
     );
     assert!(runs.iter().all(|r| r.0 == runs[0].0));
 }
+
+/// Priors far off in other directions: each either fails or finds the true
+/// pose (a 2 m error along the view axis is still inside the search windows and
+/// converges), never a wrong pose.
+#[test]
+fn far_priors_fail_or_converge_but_never_mislead() {
+    let truth = truth();
+    let image = SCENE.render(&truth).image;
+    let cases = [
+        ([0.0, 0.0, 2.0], 0.0),
+        ([1.15, 1.15, 1.15], 0.0),
+        ([0.0, 0.0, 0.0], 10.0),
+    ];
+    for (offset, turn) in cases {
+        let prior = perturbed(&truth, offset, [0.3, 1.0, 0.2], turn);
+        let (found, _) = timed(&image, &prior, SCENE, &LocalizeConfig::default());
+        let outcome = found.map(|f| pose_error(&f.camera, &truth));
+        println!("prior off by {offset:?} m, {turn}°: {outcome:?}");
+        match outcome {
+            Ok((et, er)) => assert!(
+                et < 0.02 && er < 0.2,
+                "{offset:?} {turn}°: wrong pose {et} m {er}°"
+            ),
+            Err(e) => assert!(
+                matches!(
+                    e,
+                    LocalizeError::TooFewInliers { .. } | LocalizeError::TooFewMatches { .. }
+                ),
+                "{e}"
+            ),
+        }
+    }
+}
