@@ -19,6 +19,34 @@ pub(super) fn relit(image: &ImageF32, gain: f32, gamma: f32, noise: f32, seed: u
     out
 }
 
+/// `image` with the columns left of `edge` darkened to `floor` of their light,
+/// through a soft edge a few pixels wide.
+fn shadowed(image: &ImageF32, edge: f32, floor: f32) -> ImageF32 {
+    let mut out = image.clone();
+    for (p, v) in out.data.iter_mut().enumerate() {
+        let x = (p % image.width) as f32;
+        let lit = 1.0 / (1.0 + (-(x - edge) / 6.0).exp());
+        *v *= floor + (1.0 - floor) * lit;
+    }
+    out
+}
+
+/// Mean confidence on the weakly textured wall and elsewhere on the twin.
+fn mean_confidence(found: &Localization, truth: &[Option<[f32; 3]>]) -> (f64, f64) {
+    let (mut weak, mut rest) = ((0.0, 0usize), (0.0, 0usize));
+    for (c, t) in found.confidence.iter().zip(truth) {
+        let Some(t) = t else { continue };
+        let bin = if test_scene::Scene::weakly_textured(t.map(f64::from)) {
+            &mut weak
+        } else {
+            &mut rest
+        };
+        bin.0 += f64::from(*c);
+        bin.1 += 1;
+    }
+    (weak.0 / weak.1.max(1) as f64, rest.0 / rest.1.max(1) as f64)
+}
+
 /// MAE and recall of a localization against the true coordinates; `None` when it failed.
 fn scored(
     found: &Result<Localization, LocalizeError>,
@@ -34,14 +62,22 @@ fn scored(
 fn changed_illumination_localizes_and_the_fused_branch_keeps_up() {
     let truth = truth();
     let clean = SCENE.render(&truth);
+    // The flag says whether the change is global, so the pooled statistics of
+    // equation 11 must see it; a shadow over part of the image moves them less.
     let variants = [
         (
             "gain 0.5, gamma 1.5, noise 0.02",
             relit(&clean.image, 0.5, 1.5, 0.02, 1),
+            true,
         ),
-        ("low light", relit(&clean.image, 0.08, 1.2, 0.006, 2)),
+        ("low light", relit(&clean.image, 0.08, 1.2, 0.006, 2), true),
+        (
+            "shadow over the left half, noise 0.01",
+            relit(&shadowed(&clean.image, 140.0, 0.25), 1.0, 1.0, 0.01, 4),
+            false,
+        ),
     ];
-    for (name, image) in &variants {
+    for (name, image, global) in &variants {
         let mut maes = Vec::new();
         let mut fused_recall = None;
         for branch in [Branch::Spatial, Branch::Frequency, Branch::Fused] {
@@ -71,9 +107,19 @@ fn changed_illumination_localizes_and_the_fused_branch_keeps_up() {
             maes.push(score.map_or(f64::INFINITY, |s| s.0));
             if branch == Branch::Fused {
                 fused_recall = score.map(|s| s.1);
+                if let Ok(f) = &found {
+                    let (weak, rest) = mean_confidence(f, &clean.coords);
+                    println!(
+                        "{name}: confidence {weak:.3} on the weak texture, {rest:.3} elsewhere"
+                    );
+                    assert!(
+                        weak <= rest,
+                        "{name}: weak texture {weak} more confident than {rest}"
+                    );
+                }
                 let gates = found.as_ref().map(|f| f.gates.clone()).unwrap_or_default();
                 assert!(
-                    gates.iter().all(|&g| g < 0.5),
+                    !global || gates.iter().all(|&g| g < 0.5),
                     "{name}: the changed light must favour the frequency branch: {gates:?}"
                 );
             }

@@ -129,7 +129,9 @@ pub struct LocalizeConfig {
     /// δ of the Huber kernel of equation 13, metres.
     pub huber_delta_m: f64,
     /// Render–match–solve rounds at most; fewer once the pose moves less than
-    /// both convergence figures.
+    /// both convergence figures. The second round corrects the first by
+    /// millimetres (its render is seen from nearly the right place); later ones
+    /// move by the estimate's own jitter, about a millimetre on noisy images.
     pub outer_iterations: usize,
     pub converged_translation_m: f64,
     pub converged_rotation_deg: f64,
@@ -163,9 +165,9 @@ impl Default for LocalizeConfig {
             inlier_threshold_px: 2.0,
             huber_delta_px: 1.0,
             huber_delta_m: 0.05,
-            outer_iterations: 4,
-            converged_translation_m: 1e-3,
-            converged_rotation_deg: 0.01,
+            outer_iterations: 3,
+            converged_translation_m: 2e-3,
+            converged_rotation_deg: 0.02,
             min_matches: 60,
             min_inliers: 40,
             min_inlier_ratio: 0.4,

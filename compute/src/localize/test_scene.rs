@@ -77,6 +77,11 @@ impl Scene {
         best.map(|t| at(o, d, t))
     }
 
+    /// Whether the world point lies on the wall's weakly textured part.
+    pub fn weakly_textured(p: [f64; 3]) -> bool {
+        p[2] > WALL_Z - 1e-6 && p[0] > WEAK_X
+    }
+
     /// Multi-octave value noise of the world point, weak on part of the wall.
     fn shade(&self, p: [f64; 3]) -> f64 {
         let octaves = [
@@ -92,7 +97,7 @@ impl Scene {
             v += amplitude
                 * (value_noise(q, self.texture_seed.wrapping_mul(31).wrapping_add(k as u32)) - 0.5);
         }
-        let weak = p[2] > WALL_Z - 1e-6 && p[0] > WEAK_X;
+        let weak = Self::weakly_textured(p);
         let contrast = if weak { 0.1 * v } else { v };
         (0.5 + 1.4 * contrast).clamp(0.02, 0.98)
     }
