@@ -233,25 +233,85 @@ fn bad_input_names_what_is_wrong() {
     );
 }
 
-/// Prints the time per 320×240 image outside the render closure (the least of
-/// three runs, as other tests and processes share the cores); asserts nothing
-/// about it, only that the runs agree.
+/// Prints the time per 320×240 image outside the render closure: renders are
+/// cached after a first run, then the least wall time of three runs and their
+/// process CPU time (other tests and processes share the cores) are printed.
+/// Nothing is asserted about either, only that the runs agree.
 #[test]
 fn time_per_image_is_printed() {
     let image = SCENE.render(&truth()).image;
-    let runs: Vec<(Result<Localization, LocalizeError>, Duration)> = (0..3)
-        .map(|_| timed(&image, &near_prior(), SCENE, &LocalizeConfig::default()))
-        .collect();
-    let least = runs.iter().map(|r| r.1).min().unwrap_or_default();
+    let cache: Mutex<Vec<ReferenceView>> = Mutex::new(Vec::new());
+    let render = |c: &PinholeCamera| {
+        let cached = cache
+            .lock()
+            .ok()
+            .and_then(|views| views.iter().find(|v| v.camera == *c).cloned());
+        cached.unwrap_or_else(|| {
+            let view = SCENE.render(c);
+            if let Ok(mut views) = cache.lock() {
+                views.push(view.clone());
+            }
+            view
+        })
+    };
+    let cfg = LocalizeConfig::default();
+    let first = localize(&image, &near_prior(), &render, &cfg);
+    let cpu_before = process_cpu_seconds();
+    let mut least = Duration::MAX;
+    for _ in 0..3 {
+        let t = Instant::now();
+        let again = localize(&image, &near_prior(), &render, &cfg);
+        least = least.min(t.elapsed());
+        assert_eq!(again, first);
+    }
+    let cpu = cpu_before
+        .zip(process_cpu_seconds())
+        .map(|(a, b)| (b - a) / 3.0);
     let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
     println!(
-        "time per image: {:.0} ms without rendering ({} rounds, {} rayon threads, load {})",
+        "time per image: {:.0} ms wall (least of 3), {} CPU, {} rounds, {} rayon threads, load {}",
         least.as_secs_f64() * 1e3,
-        runs[0].0.as_ref().map_or(0, |f| f.iterations),
+        cpu.map_or("unknown".into(), |s| format!("{:.0} ms", s * 1e3)),
+        first.as_ref().map_or(0, |f| f.iterations),
         rayon::current_num_threads(),
         load.split_whitespace().next().unwrap_or("?")
     );
-    assert!(runs.iter().all(|r| r.0 == runs[0].0));
+}
+
+/// User plus system time of this process from `/proc/self/stat`, at the usual
+/// 100 ticks a second; `None` off Linux. Other tests running meanwhile count too.
+fn process_cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // Fields after the parenthesised command name; utime and stime are 14 and 15.
+    let rest = stat.rsplit_once(')')?.1;
+    let fields: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0)
+}
+
+#[test]
+fn too_few_matches_and_too_large_a_reprojection_error_name_their_figures() {
+    let image = SCENE.render(&truth()).image;
+    let render = |c: &PinholeCamera| SCENE.render(c);
+    let cfg = LocalizeConfig {
+        min_matches: 100_000,
+        ..LocalizeConfig::default()
+    };
+    let err = localize(&image, &near_prior(), &render, &cfg);
+    assert!(
+        matches!(err, Err(LocalizeError::TooFewMatches { needed: 100_000, found }) if found > 1000),
+        "{err:?}"
+    );
+    let cfg = LocalizeConfig {
+        max_rms_px: 0.01,
+        outer_iterations: 1,
+        ..LocalizeConfig::default()
+    };
+    let err = localize(&image, &near_prior(), &render, &cfg);
+    assert!(
+        matches!(err, Err(LocalizeError::ReprojectionTooLarge { rms_px, limit_px }) if rms_px > 0.01 && limit_px == 0.01),
+        "{err:?}"
+    );
 }
 
 /// Priors far off in other directions: each either fails or finds the true
