@@ -17,6 +17,8 @@ pub const SPECTRUM_EPSILON: f32 = 1e-5;
 /// and σ and set to zero, so a global gain and offset leave every bin unchanged.
 /// A standardised magnitude below zero is clipped to zero: a magnitude cannot be
 /// negative, and the bins below the patch's mean magnitude are its noise floor.
+/// Keeping them signed (a phase flip) localized the low-light test image with the
+/// frequency branch to 23 mm instead of 3 mm.
 pub fn standardise_magnitude(spectrum: &mut [Complex32]) {
     if spectrum.len() < 2 {
         spectrum.iter_mut().for_each(|c| *c = Complex32::default());
