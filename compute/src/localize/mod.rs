@@ -68,6 +68,8 @@ mod spatial;
 mod surface;
 
 #[cfg(test)]
+mod failure_tests;
+#[cfg(test)]
 mod illumination_tests;
 #[cfg(test)]
 mod test_scene;
