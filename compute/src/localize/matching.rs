@@ -12,6 +12,10 @@ use crate::field::PinholeCamera;
 
 /// Half-size of the window searched at each level finer than the coarsest.
 const REFINE_RADIUS: isize = 2;
+/// Coarse scores lose `PRIOR_PULL · (d / radius)²` at displacement d: of two
+/// near-equal peaks (a repetitive texture's aliases) the one nearer the prior
+/// wins, and the uniqueness test weighs them after the pull.
+const PRIOR_PULL: f32 = 0.1;
 /// Half-size, in lattice nodes, of the median vote on coarse displacements.
 const VOTE_RADIUS: isize = 2;
 
@@ -125,7 +129,8 @@ fn coarse_search(
     for dy in -radius..=radius {
         for dx in -radius..=radius {
             if let Some(s) = template.score(reference, cx + dx, cy + dy) {
-                scored.push((s, dx, dy));
+                let reach = (dx * dx + dy * dy) as f32 / (radius * radius) as f32;
+                scored.push((s - PRIOR_PULL * reach, dx, dy));
             }
         }
     }

@@ -64,6 +64,7 @@ mod patch;
 mod pipeline;
 mod pnp;
 mod pose;
+mod reference;
 mod spatial;
 mod surface;
 
@@ -83,7 +84,8 @@ pub use spatial::Plane;
 use crate::field::PinholeCamera;
 use crate::freq::ImageF32;
 
-/// A posed view with world coordinates per pixel: what the twin shows from a camera.
+/// A posed view with world coordinates per pixel: what the twin shows from a camera
+/// (from the radiance field: [`ReferenceView::from_rendered`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ReferenceView {
     pub camera: PinholeCamera,

@@ -173,7 +173,9 @@ fn the_same_inputs_give_the_same_output() {
 /// Prints the time per 320×240 image outside the render closure: renders are
 /// cached after a first run, then the least wall time of three runs and their
 /// process CPU time (other tests and processes share the cores) are printed.
-/// Nothing is asserted about either, only that the runs agree.
+/// Nothing is asserted about either, only that the runs agree. Tests running
+/// alongside share the process and its thread pool, so for clean figures run it
+/// alone: `cargo test -p twinvault-compute --lib time_per_image -- --nocapture`.
 #[test]
 fn time_per_image_is_printed() {
     let image = SCENE.render(&truth()).image;
