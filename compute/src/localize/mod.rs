@@ -20,12 +20,11 @@
 //! and it weights the confidence map.
 //!
 //! The prior must be near: the first round searches `search_radius_px` around
-//! each pixel (32 px: at a 260 px focal length about 1 m sideways at 8 m, or 7°
-//! of rotation), and coarse
-//! peaks are pulled toward the prior so a repetitive texture's aliases lose to
-//! the nearer peak. Beyond that the matches disagree and the call fails with
-//! [`LocalizeError::TooFewInliers`]; an alias inside the window that wins
-//! anyway is not detected.
+//! each pixel (32 px: at a 260 px focal length about 1 m sideways at 8 m, or
+//! 7° of rotation), and coarse peaks are pulled toward the prior so that a
+//! repetitive texture's aliases lose to the nearer peak. Beyond that the
+//! matches disagree and the call fails with [`LocalizeError::TooFewInliers`];
+//! an alias inside the window that wins anyway is not detected.
 //!
 //! ```
 //! use twinvault_compute::field::PinholeCamera;
