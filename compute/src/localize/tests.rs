@@ -161,7 +161,18 @@ fn converges_from_a_prior_off_by_20_cm_and_2_degrees() {
 
 #[test]
 fn the_same_inputs_give_the_same_output() {
-    let image = super::illumination_tests::relit(&SCENE.render(&truth()).image, 0.7, 1.2, 0.01, 3);
+    let grey = super::illumination_tests::relit(&SCENE.render(&truth()).image, 0.7, 1.2, 0.01, 3);
+    // An RGB image (a warm tint) goes through the same luminance as the grey render.
+    let image = ImageF32 {
+        width: grey.width,
+        height: grey.height,
+        channels: 3,
+        data: grey
+            .data
+            .iter()
+            .flat_map(|&v| [v, 0.9 * v, 0.7 * v])
+            .collect(),
+    };
     let render = |c: &PinholeCamera| SCENE.render(c);
     let cfg = LocalizeConfig::default();
     let first = localize(&image, &near_prior(), &render, &cfg);
