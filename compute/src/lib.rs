@@ -6,8 +6,9 @@
 //! radiance field, equations 5–8), `mesh` (marching cubes), `metrics`
 //! (Chamfer, F1, PSNR) and `reconstruct`, which chains them; `change`
 //! (equations 15–17 and a dense CRF) compares a new epoch with the twin.
-//! `jobs` load records, call them and commit a version. Localization, the
-//! local update and fusion arrive with the update issue.
+//! `fusion` (§3.3's screened Poisson fusion of a local update into its parent,
+//! rewriting only the touched mesh tiles). `jobs` load records, call them and
+//! commit a version. Localization and the local update arrive with the update issue.
 //!
 //! ```
 //! use twinvault_compute::freq::{EnhanceConfig, ImageF32, enhance};
@@ -23,6 +24,7 @@ pub mod change;
 mod error;
 pub mod field;
 pub mod freq;
+pub mod fusion;
 pub mod inputs;
 pub mod jobs;
 pub mod mesh;

@@ -1,0 +1,138 @@
+//! The region a fusion may rewrite: the changed boxes grown by a margin and
+//! snapped outward to whole mesh tiles, with the tile rule of the store's
+//! `cut_tiles`, so "inside" means "in a tile the new version rewrites".
+
+use std::collections::BTreeSet;
+
+use crate::{ComputeError, Result};
+
+/// More tiles than this in one region is taken for a mistaken box.
+const MAX_REGION_TILES: usize = 1 << 20;
+
+/// The tile of a triangle, exactly as `twinvault_store::tiles::cut_tiles` computes
+/// it: the corners summed in f32, then divided in f64.
+pub(crate) fn tile_of(corners: [[f32; 3]; 3], tile_size: f64) -> [i32; 3] {
+    std::array::from_fn(|a| {
+        let centroid = (corners[0][a] + corners[1][a] + corners[2][a]) as f64 / 3.0;
+        (centroid / tile_size).floor() as i32
+    })
+}
+
+/// Whole tiles plus the boxes they were grown from.
+#[derive(Clone, Debug)]
+pub(crate) struct Region {
+    pub(crate) tile_size: f64,
+    pub(crate) tiles: BTreeSet<[i32; 3]>,
+    pub(crate) changed: Vec<[[f64; 3]; 2]>,
+}
+
+impl Region {
+    /// Refuses non-finite or inverted boxes, a negative margin and a
+    /// non-positive tile size.
+    pub(crate) fn new(changed: &[[[f64; 3]; 2]], margin: f64, tile_size: f64) -> Result<Self> {
+        if !(tile_size > 0.0 && tile_size.is_finite()) {
+            return Err(ComputeError::invalid(
+                "FusionConfig.tile_size_m",
+                format!("{tile_size} is not a positive length"),
+            ));
+        }
+        if !(margin >= 0.0 && margin.is_finite()) {
+            return Err(ComputeError::invalid(
+                "FusionConfig.region_margin_m",
+                format!("{margin} is not a non-negative length"),
+            ));
+        }
+        let mut tiles = BTreeSet::new();
+        for (n, [lo, hi]) in changed.iter().enumerate() {
+            if !(0..3).all(|k| lo[k].is_finite() && hi[k].is_finite() && lo[k] <= hi[k]) {
+                return Err(ComputeError::invalid(
+                    format!("changed[{n}]"),
+                    format!("{:?} is not a finite min/max box", [lo, hi]),
+                ));
+            }
+            let range = tile_range([lo.map(|v| v - margin), hi.map(|v| v + margin)], tile_size);
+            let count: i64 = (0..3)
+                .map(|k| i64::from(range[1][k] - range[0][k] + 1))
+                .product();
+            if tiles.len() as i64 + count > MAX_REGION_TILES as i64 {
+                return Err(ComputeError::invalid(
+                    format!("changed[{n}]"),
+                    format!("covers more than {MAX_REGION_TILES} tiles of {tile_size} m"),
+                ));
+            }
+            for x in range[0][0]..=range[1][0] {
+                for y in range[0][1]..=range[1][1] {
+                    for z in range[0][2]..=range[1][2] {
+                        tiles.insert([x, y, z]);
+                    }
+                }
+            }
+        }
+        Ok(Self {
+            tile_size,
+            tiles,
+            changed: changed.to_vec(),
+        })
+    }
+
+    pub(crate) fn contains_tile(&self, key: &[i32; 3]) -> bool {
+        self.tiles.contains(key)
+    }
+
+    /// Whether `p` lies in one of the changed boxes.
+    pub(crate) fn in_changed(&self, p: [f64; 3]) -> bool {
+        self.changed
+            .iter()
+            .any(|[lo, hi]| (0..3).all(|k| p[k] >= lo[k] && p[k] <= hi[k]))
+    }
+
+    /// Whether the cube of half-edge `reach` around `p` meets a tile of the
+    /// region (`inside == true`) or a tile outside it (`inside == false`).
+    pub(crate) fn meets(&self, p: [f64; 3], reach: f64, inside: bool) -> bool {
+        let range = tile_range([p.map(|v| v - reach), p.map(|v| v + reach)], self.tile_size);
+        // More than a few tiles only when reach outgrows the tiles: then scan the region.
+        let count: i64 = (0..3)
+            .map(|k| i64::from(range[1][k] - range[0][k] + 1))
+            .product();
+        if inside && count > self.tiles.len() as i64 {
+            return self
+                .tiles
+                .iter()
+                .any(|t| (0..3).all(|k| (range[0][k]..=range[1][k]).contains(&t[k])));
+        }
+        for x in range[0][0]..=range[1][0] {
+            for y in range[0][1]..=range[1][1] {
+                for z in range[0][2]..=range[1][2] {
+                    if self.tiles.contains(&[x, y, z]) == inside {
+                        return true;
+                    }
+                }
+            }
+        }
+        false
+    }
+
+    /// World min/max of the region's tiles; `None` when it has none.
+    pub(crate) fn bounds(&self) -> Option<[[f64; 3]; 2]> {
+        let first = self.tiles.first()?;
+        let (mut lo, mut hi) = (*first, *first);
+        for t in &self.tiles {
+            for k in 0..3 {
+                lo[k] = lo[k].min(t[k]);
+                hi[k] = hi[k].max(t[k]);
+            }
+        }
+        Some([
+            lo.map(|i| f64::from(i) * self.tile_size),
+            hi.map(|i| f64::from(i + 1) * self.tile_size),
+        ])
+    }
+}
+
+/// Inclusive tile index range of a box, saturating at `i32`'s ends.
+fn tile_range([lo, hi]: [[f64; 3]; 2], tile_size: f64) -> [[i32; 3]; 2] {
+    [
+        lo.map(|v| (v / tile_size).floor() as i32),
+        hi.map(|v| (v / tile_size).floor() as i32),
+    ]
+}
