@@ -42,13 +42,17 @@
 //! ```
 
 mod fuse;
+mod kept;
 mod points;
 mod poisson;
 mod region;
+mod seam;
 mod solver;
 mod stitch;
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_fuse;
 
 pub use fuse::{Fused, fuse};
 pub use points::mesh_samples;

@@ -105,8 +105,10 @@ pub fn screened_poisson(
         voxel_size: h,
         data: solved.x,
     };
+    let mut mesh = marching_cubes(&grid, 0, iso_level);
+    mesh.normals = face_weighted_normals(&mesh);
     Ok(PoissonSurface {
-        mesh: marching_cubes(&grid, 0, iso_level),
+        mesh,
         stats: SolveStats {
             dims,
             points_used: used.len(),
@@ -115,6 +117,40 @@ pub fn screened_poisson(
             iso_level,
         },
     })
+}
+
+/// Each vertex's normal as the area-weighted mean of its triangles' normals: χ is
+/// step-like across the surface, so its central-difference gradient (the normal
+/// marching cubes gives, kept where the faces cancel out) is off by up to ~12°.
+fn face_weighted_normals(mesh: &Mesh) -> Vec<[f32; 3]> {
+    let mut sums = vec![[0.0f64; 3]; mesh.positions.len()];
+    for tri in &mesh.triangles {
+        let [a, b, c] = tri.map(|v| mesh.positions[v as usize].map(f64::from));
+        let (u, v) = (
+            [0, 1, 2].map(|k| b[k] - a[k]),
+            [0, 1, 2].map(|k| c[k] - a[k]),
+        );
+        // The cross product's length is twice the area: the weight comes for free.
+        let cross = [
+            u[1] * v[2] - u[2] * v[1],
+            u[2] * v[0] - u[0] * v[2],
+            u[0] * v[1] - u[1] * v[0],
+        ];
+        for &vertex in tri {
+            (0..3).for_each(|k| sums[vertex as usize][k] += cross[k]);
+        }
+    }
+    sums.iter()
+        .zip(&mesh.normals)
+        .map(|(sum, gradient)| {
+            let norm = sum.iter().map(|s| s * s).sum::<f64>().sqrt();
+            if norm > 0.0 {
+                sum.map(|s| (s / norm) as f32)
+            } else {
+                *gradient
+            }
+        })
+        .collect()
 }
 
 /// A usable point: world position, unit normal, area in voxel units is applied later.
@@ -179,6 +215,35 @@ impl Lattice {
         })
     }
 
+    /// The 27 nodes around `p` with quadratic B-spline weights, on the lattice
+    /// shifted as in [`Self::corners`], indices clamped to it. A kernel three nodes
+    /// wide makes χ smooth enough across the surface for marching cubes to place
+    /// vertices (linear interpolation) and facets accurately.
+    fn spline(&self, p: [f64; 3], shift: [f64; 3]) -> [(usize, f64); 27] {
+        let mut centre = [0i64; 3];
+        let mut weights = [[0.0f64; 3]; 3];
+        for k in 0..3 {
+            let u = (p[k] - self.origin[k]) / self.h - shift[k];
+            let nearest = u.round();
+            let t = u - nearest;
+            centre[k] = nearest as i64;
+            weights[k] = [
+                0.5 * (0.5 - t).powi(2),
+                0.75 - t * t,
+                0.5 * (0.5 + t).powi(2),
+            ];
+        }
+        std::array::from_fn(|c| {
+            let offset = [c % 3, (c / 3) % 3, c / 9];
+            let node: [usize; 3] = std::array::from_fn(|k| {
+                let last = self.dims[k] - 1 - usize::from(shift[k] > 0.0);
+                (centre[k] + offset[k] as i64 - 1).clamp(0, last as i64) as usize
+            });
+            let weight = (0..3).map(|k| weights[k][offset[k]]).product();
+            (self.index(node), weight)
+        })
+    }
+
     /// The right-hand side `−∇·(−V)` at the nodes, where `V` holds each point's normal times its area in
     /// voxel units, splatted onto the edge midpoints of its axis (a staggered grid,
     /// so the difference operator and its adjoint match exactly).
@@ -193,7 +258,7 @@ impl Lattice {
             let mut edges = vec![0.0f64; n];
             for p in points {
                 let flux = p.weight / (self.h * self.h);
-                for (node, t) in self.corners(p.position, shift) {
+                for (node, t) in self.spline(p.position, shift) {
                     edges[node] += flux * p.normal[axis] * t;
                 }
             }

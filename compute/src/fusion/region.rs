@@ -2,7 +2,7 @@
 //! snapped outward to whole mesh tiles, with the tile rule of the store's
 //! `cut_tiles`, so "inside" means "in a tile the new version rewrites".
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 
 use crate::{ComputeError, Result};
 
@@ -75,6 +75,41 @@ impl Region {
         })
     }
 
+    /// The changed boxes in groups whose tiles come within one tile of each other,
+    /// each group its own region, in order of their first box: groups then share
+    /// no tile and no seam, and each is solved on a grid of its own size.
+    pub(crate) fn clusters(
+        changed: &[[[f64; 3]; 2]],
+        margin: f64,
+        tile_size: f64,
+    ) -> Result<Vec<Self>> {
+        let ranges: Vec<[[i32; 3]; 2]> = changed
+            .iter()
+            .map(|[lo, hi]| tile_range([lo.map(|v| v - margin), hi.map(|v| v + margin)], tile_size))
+            .collect();
+        let mut leader: Vec<usize> = (0..changed.len()).collect();
+        for a in 0..ranges.len() {
+            for b in a + 1..ranges.len() {
+                let near = (0..3).all(|k| {
+                    ranges[a][0][k] <= ranges[b][1][k].saturating_add(1)
+                        && ranges[b][0][k] <= ranges[a][1][k].saturating_add(1)
+                });
+                if near {
+                    let (ra, rb) = (root(&mut leader, a), root(&mut leader, b));
+                    leader[ra.max(rb)] = ra.min(rb);
+                }
+            }
+        }
+        let mut groups: BTreeMap<usize, Vec<[[f64; 3]; 2]>> = BTreeMap::new();
+        for (n, b) in changed.iter().enumerate() {
+            groups.entry(root(&mut leader, n)).or_default().push(*b);
+        }
+        groups
+            .values()
+            .map(|boxes| Self::new(boxes, margin, tile_size))
+            .collect()
+    }
+
     pub(crate) fn contains_tile(&self, key: &[i32; 3]) -> bool {
         self.tiles.contains(key)
     }
@@ -84,6 +119,20 @@ impl Region {
         self.changed
             .iter()
             .any(|[lo, hi]| (0..3).all(|k| p[k] >= lo[k] && p[k] <= hi[k]))
+    }
+
+    /// Whether the box of `corners` overlaps one of the changed boxes.
+    pub(crate) fn touches_changed(&self, corners: &[[f64; 3]; 3]) -> bool {
+        self.changed.iter().any(|[lo, hi]| {
+            (0..3).all(|k| {
+                let (a, b) = corners
+                    .iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), c| {
+                        (a.min(c[k]), b.max(c[k]))
+                    });
+                b >= lo[k] && a <= hi[k]
+            })
+        })
     }
 
     /// Whether the cube of half-edge `reach` around `p` meets a tile of the
@@ -135,4 +184,13 @@ fn tile_range([lo, hi]: [[f64; 3]; 2], tile_size: f64) -> [[i32; 3]; 2] {
         lo.map(|v| (v / tile_size).floor() as i32),
         hi.map(|v| (v / tile_size).floor() as i32),
     ]
+}
+
+/// The representative of `n`'s group (union-find with path halving).
+fn root(leader: &mut [usize], mut n: usize) -> usize {
+    while leader[n] != n {
+        leader[n] = leader[leader[n]];
+        n = leader[n];
+    }
+    n
 }
