@@ -1,17 +1,15 @@
-//! [`fuse`]: the region, the two point sets, the Poisson patch, the new mesh and
-//! the seam figures.
+//! [`fuse`]: the region, which parent triangles stay, one solve per group of
+//! changed boxes, the new mesh and its changed tiles.
 
 use twinvault_schema::Mesh;
 use twinvault_store::tiles::cut_tiles;
 
-use super::kept::KeptSurface;
-use super::points::mesh_samples;
-use super::poisson::{SolveStats, screened_poisson};
+use super::FusionConfig;
+use super::cluster::fuse_cluster;
+use super::poisson::SolveStats;
 use super::region::{Region, tile_of};
-use super::seam::{Seam, measure_seam, snap_border, uncovered_area};
-use super::stitch::{append, clip_patch, select};
-use super::{FusionConfig, OrientedPoint};
-use crate::metrics::KdTree;
+use super::seam::Seam;
+use super::stitch::{append, select};
 use crate::{ComputeError, Result};
 
 /// A fused surface and what it took.
@@ -53,13 +51,13 @@ pub struct Fused {
 /// The region is the changed boxes grown by `region_margin_m` and snapped out to
 /// whole tiles of `tile_size_m`, a triangle's tile being the one holding its
 /// centroid as the store cuts tiles. Samples (triangle pieces, area-weighted, see
-/// [`mesh_samples`]) come from `updated` inside the changed boxes and from `parent`
+/// [`mesh_samples`](super::mesh_samples)) come from `updated` inside the changed boxes and from `parent`
 /// elsewhere within `padding_voxels` of the region, so the solution is pinned to
 /// the old surface across the region's border. Boxes whose tiles lie more than a
 /// tile apart are solved on separate grids. The Poisson patch is kept in the
 /// region's tiles, near the samples; the parent keeps every triangle outside them.
 /// No change gives the parent back. Refuses bad indices, partial normals and the
-/// configurations [`screened_poisson`] refuses.
+/// configurations [`screened_poisson`](super::screened_poisson) refuses.
 pub fn fuse(
     parent: &Mesh,
     updated: &Mesh,
@@ -147,87 +145,6 @@ pub fn fuse(
     })
 }
 
-/// One cluster's clipped patch and figures.
-struct Piece {
-    patch: Mesh,
-    seam: Seam,
-    points_updated: usize,
-    points_kept: usize,
-    solve: Option<SolveStats>,
-}
-
-fn fuse_cluster(
-    updated: &Mesh,
-    kept: &Mesh,
-    removed: &Mesh,
-    region: &Region,
-    cfg: &FusionConfig,
-) -> Result<Piece> {
-    let h = cfg.poisson.voxel_size;
-    let ring = cfg.poisson.padding_voxels.max(1) as f64 * h;
-    let spacing = cfg.sample_spacing_voxels * h;
-    let Some([lo, hi]) = region.bounds() else {
-        return Ok(Piece {
-            patch: Mesh::default(),
-            seam: Seam::default(),
-            points_updated: 0,
-            points_kept: 0,
-            solve: None,
-        });
-    };
-    let reach = [lo.map(|v| v - ring), hi.map(|v| v + ring)];
-    let around = |p: [f64; 3]| !region.in_changed(p) && region.meets(p, ring, true);
-    let from_updated = mesh_samples(updated, spacing, reach, |p| region.in_changed(p));
-    // The old surface around the change: what is kept and what the patch replaces.
-    let mut from_parent = mesh_samples(kept, spacing, reach, around);
-    let from_removed = mesh_samples(removed, spacing, reach, around);
-    from_parent.extend_from_slice(&from_removed);
-    let points: Vec<OrientedPoint> = from_updated.iter().chain(&from_parent).copied().collect();
-    let search = ring.max(4.0 * h);
-    let kept_surface = KeptSurface::near(kept, region, search);
-    let (mut patch, solve) = match points_bounds(&points) {
-        Some(bounds) => {
-            let surface = screened_poisson(&points, bounds, &cfg.poisson)?;
-            let positions: Vec<[f64; 3]> =
-                points.iter().map(|p| p.position.map(f64::from)).collect();
-            let tree = KdTree::new(&positions);
-            let trim = cfg.trim_voxels * h;
-            let min_component = cfg.min_component_triangles;
-            let patch = clip_patch(
-                &surface.mesh,
-                region,
-                &tree,
-                trim,
-                &kept_surface,
-                h,
-                min_component,
-            );
-            (patch, Some(surface.stats))
-        }
-        None => (Mesh::default(), None),
-    };
-    // Border vertices this close to kept surface are seam; farther ones are open edges.
-    let band = 1.5 * h;
-    let before = measure_seam(&patch, &kept_surface, band);
-    let snap_max = snap_border(&mut patch, &kept_surface, region, band);
-    let after = measure_seam(&patch, &kept_surface, band);
-    let vertices: Vec<[f64; 3]> = patch.positions.iter().map(|p| p.map(f64::from)).collect();
-    let patch_tree = KdTree::new(&vertices);
-    let uncovered = uncovered_area(&from_removed, &patch_tree, &kept_surface, band, 0.5 * h);
-    Ok(Piece {
-        seam: Seam {
-            vertices: before.vertices,
-            snap_max,
-            uncovered,
-            ..after
-        },
-        patch,
-        points_updated: from_updated.len(),
-        points_kept: from_parent.len(),
-        solve,
-    })
-}
-
 fn unchanged(parent: &Mesh) -> Fused {
     Fused {
         mesh: parent.clone(),
@@ -269,16 +186,4 @@ fn check_mesh(what: &str, mesh: &Mesh) -> Result<()> {
         ));
     }
     Ok(())
-}
-
-/// World min/max of the points; `None` without any.
-fn points_bounds(points: &[OrientedPoint]) -> Option<[[f64; 3]; 2]> {
-    let first = points.first()?.position.map(f64::from);
-    Some(points.iter().fold([first, first], |[lo, hi], p| {
-        let q = p.position.map(f64::from);
-        [
-            std::array::from_fn(|k| lo[k].min(q[k])),
-            std::array::from_fn(|k| hi[k].max(q[k])),
-        ]
-    }))
 }

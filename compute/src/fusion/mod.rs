@@ -41,8 +41,10 @@
 //! assert!(fused.changed_tiles.is_empty());
 //! ```
 
+mod cluster;
 mod fuse;
 mod kept;
+mod lattice;
 mod points;
 mod poisson;
 mod region;
@@ -53,6 +55,8 @@ mod stitch;
 mod tests;
 #[cfg(test)]
 mod tests_fuse;
+#[cfg(test)]
+mod tests_seam;
 
 pub use fuse::{Fused, fuse};
 pub use points::mesh_samples;

@@ -1,5 +1,5 @@
 //! Tests of fusing a dented plane into a flat one: the dent, shared tiles outside
-//! the region, seam figures, separate groups, a tilted plane, determinism.
+//! the region, seam figures, determinism; and the fixtures the seam tests share.
 
 use std::time::Instant;
 
@@ -9,13 +9,13 @@ use twinvault_store::tiles::cut_tiles;
 use super::kept::closest_on_triangle;
 use super::*;
 
-const DENT_CENTRE: [f64; 2] = [3.0, 3.0];
-const DENT_RADIUS: f64 = 0.3;
-const DENT_DEPTH: f64 = 0.1;
+pub(super) const DENT_CENTRE: [f64; 2] = [3.0, 3.0];
+pub(super) const DENT_RADIUS: f64 = 0.3;
+pub(super) const DENT_DEPTH: f64 = 0.1;
 
 /// A plane of 5 cm quads over 8 × 8 m with a smooth dent, `DENT_DEPTH` deep and
 /// `2 · DENT_RADIUS` wide, in tile (1, 1).
-fn dented_plane() -> Mesh {
+pub(super) fn dented_plane() -> Mesh {
     let mut mesh = Mesh::plane(160, 8.0, 0.0);
     for p in &mut mesh.positions {
         let r = (f64::from(p[0]) - DENT_CENTRE[0]).hypot(f64::from(p[1]) - DENT_CENTRE[1]);
@@ -27,7 +27,7 @@ fn dented_plane() -> Mesh {
     mesh
 }
 
-fn dent_box() -> [[f64; 3]; 2] {
+pub(super) fn dent_box() -> [[f64; 3]; 2] {
     let r = DENT_RADIUS + 0.05;
     [
         [DENT_CENTRE[0] - r, DENT_CENTRE[1] - r, -DENT_DEPTH - 0.05],
@@ -36,7 +36,7 @@ fn dent_box() -> [[f64; 3]; 2] {
 }
 
 /// Lowest height of `mesh` on the vertical line through `(x, y)`.
-fn height_at(mesh: &Mesh, x: f64, y: f64) -> Option<f64> {
+pub(super) fn height_at(mesh: &Mesh, x: f64, y: f64) -> Option<f64> {
     mesh.triangles
         .iter()
         .filter_map(|t| {
@@ -51,6 +51,28 @@ fn height_at(mesh: &Mesh, x: f64, y: f64) -> Option<f64> {
                 .then(|| a[2] + s * (b[2] - a[2]) + u * (c[2] - a[2]))
         })
         .reduce(f64::min)
+}
+
+/// Tiles of `after` that differ from `before`'s, outside `region`.
+pub(super) fn differing_outside(before: &Mesh, after: &Mesh, region: &[[i32; 3]]) -> Vec<[i32; 3]> {
+    let (a, b) = (cut_tiles(before, 2.0), cut_tiles(after, 2.0));
+    let mut keys: Vec<[i32; 3]> = a.keys().chain(b.keys()).copied().collect();
+    keys.sort();
+    keys.dedup();
+    keys.into_iter()
+        .filter(|k| !region.contains(k) && a.get(k) != b.get(k))
+        .collect()
+}
+
+/// Distance from `p` to the nearest triangle of `mesh`.
+pub(super) fn distance_to(mesh: &Mesh, p: [f64; 3]) -> f64 {
+    mesh.triangles
+        .iter()
+        .map(|t| {
+            let q = closest_on_triangle(p, &t.map(|v| mesh.positions[v as usize].map(f64::from)));
+            (0..3).map(|k| (p[k] - q[k]).powi(2)).sum::<f64>().sqrt()
+        })
+        .fold(f64::INFINITY, f64::min)
 }
 
 #[test]
@@ -182,180 +204,4 @@ fn a_parent_without_normals_keeps_its_outside_tiles_too() {
             assert_eq!(after.get(key), Some(tile));
         }
     }
-}
-
-/// Tiles of `after` that differ from `before`'s, outside `region`.
-fn differing_outside(before: &Mesh, after: &Mesh, region: &[[i32; 3]]) -> Vec<[i32; 3]> {
-    let (a, b) = (cut_tiles(before, 2.0), cut_tiles(after, 2.0));
-    let mut keys: Vec<[i32; 3]> = a.keys().chain(b.keys()).copied().collect();
-    keys.sort();
-    keys.dedup();
-    keys.into_iter()
-        .filter(|k| !region.contains(k) && a.get(k) != b.get(k))
-        .collect()
-}
-
-/// Distance from `p` to the nearest triangle of `mesh`.
-fn distance_to(mesh: &Mesh, p: [f64; 3]) -> f64 {
-    mesh.triangles
-        .iter()
-        .map(|t| {
-            let q = closest_on_triangle(p, &t.map(|v| mesh.positions[v as usize].map(f64::from)));
-            (0..3).map(|k| (p[k] - q[k]).powi(2)).sum::<f64>().sqrt()
-        })
-        .fold(f64::INFINITY, f64::min)
-}
-
-#[test]
-fn far_apart_changes_are_solved_apart() {
-    let parent = Mesh::plane(8, 8.0, 0.0);
-    // A second, shallower dent in tile (3, 3), far from the first.
-    let mut updated = dented_plane();
-    for p in &mut updated.positions {
-        let r = (f64::from(p[0]) - 7.0).hypot(f64::from(p[1]) - 7.0);
-        if r < DENT_RADIUS {
-            p[2] = (-0.025 * (1.0 + (std::f64::consts::PI * r / DENT_RADIUS).cos())) as f32;
-        }
-    }
-    let far = [[6.65, 6.65, -0.1], [7.35, 7.35, 0.05]];
-    let fused = fuse(
-        &parent,
-        &updated,
-        &[dent_box(), far],
-        &FusionConfig::default(),
-    )
-    .unwrap();
-    eprintln!(
-        "two dents: grids {:?}, seam gap max {:.4} m, normal jump {:.2}°, uncovered {:.4} m²",
-        fused.solves.iter().map(|s| s.dims).collect::<Vec<_>>(),
-        fused.seam_gap_max_m,
-        fused.seam_normal_jump_deg,
-        fused.uncovered_m2
-    );
-    assert_eq!(
-        fused.solves.len(),
-        2,
-        "one grid each, not one spanning both"
-    );
-    assert!(differing_outside(&parent, &fused.mesh, &fused.region_tiles).is_empty());
-    let second = height_at(&fused.mesh, 7.0, 7.0).unwrap();
-    assert!((second + 0.05).abs() < 0.02, "second dent depth {second}");
-    assert!(fused.seam_gap_max_m < 0.01);
-    assert!(
-        fused.uncovered_m2 < 1e-3,
-        "{} m² left uncovered",
-        fused.uncovered_m2
-    );
-}
-
-/// The dent test on a plane tilted by 15° and shifted, so that tile faces cut
-/// through the parent's 1 m triangles and the surface crosses tiles in z.
-#[test]
-fn tilted_dent_keeps_outside_tiles_and_closes_its_seam() {
-    let (sin, cos) = 15f64.to_radians().sin_cos();
-    let tilt = |p: [f64; 3]| {
-        [
-            p[0] * cos - p[2] * sin + 0.3,
-            p[1] + 0.25,
-            p[0] * sin + p[2] * cos + 0.7,
-        ]
-    };
-    let tilted = |mesh: Mesh| Mesh {
-        positions: mesh
-            .positions
-            .iter()
-            .map(|p| tilt(p.map(f64::from)).map(|c| c as f32))
-            .collect(),
-        normals: mesh
-            .normals
-            .iter()
-            .map(|n| {
-                let n = n.map(f64::from);
-                [n[0] * cos - n[2] * sin, n[1], n[0] * sin + n[2] * cos].map(|c| c as f32)
-            })
-            .collect(),
-        triangles: mesh.triangles,
-    };
-    let parent = tilted(Mesh::plane(8, 8.0, 0.0));
-    let updated = tilted(dented_plane());
-    let [lo, hi] = dent_box();
-    let corners: Vec<[f64; 3]> = (0..8)
-        .map(|c| tilt([0, 1, 2].map(|k| if c >> k & 1 == 1 { hi[k] } else { lo[k] })))
-        .collect();
-    let changed = [[
-        std::array::from_fn(|k| corners.iter().map(|c| c[k]).fold(f64::INFINITY, f64::min)),
-        std::array::from_fn(|k| {
-            corners
-                .iter()
-                .map(|c| c[k])
-                .fold(f64::NEG_INFINITY, f64::max)
-        }),
-    ]];
-    let fused = fuse(&parent, &updated, &changed, &FusionConfig::default()).unwrap();
-    let bottom = tilt([DENT_CENTRE[0], DENT_CENTRE[1], -DENT_DEPTH]);
-    let old_top = tilt([DENT_CENTRE[0], DENT_CENTRE[1], 0.0]);
-    let (to_bottom, to_old) = (
-        distance_to(&fused.mesh, bottom),
-        distance_to(&fused.mesh, old_top),
-    );
-    eprintln!(
-        "tilted dent: region {:?}, dent bottom {to_bottom:.4} m off, old surface {to_old:.4} m away; \
-         seam {} vertices, gap max {:.4} m mean {:.4} m, normal jump {:.2}°, snap max {:.4} m, \
-         uncovered {:.4} m²",
-        fused.region_tiles,
-        fused.seam_vertices,
-        fused.seam_gap_max_m,
-        fused.seam_gap_mean_m,
-        fused.seam_normal_jump_deg,
-        fused.seam_snap_max_m,
-        fused.uncovered_m2,
-    );
-    assert!(differing_outside(&parent, &fused.mesh, &fused.region_tiles).is_empty());
-    assert!(
-        to_bottom < 0.02,
-        "dent bottom {to_bottom} m from the surface"
-    );
-    assert!(to_old > 0.08, "the old surface is still there ({to_old} m)");
-    assert!(
-        fused.seam_vertices > 20,
-        "{} seam vertices",
-        fused.seam_vertices
-    );
-    assert!(
-        fused.seam_gap_max_m < 0.01,
-        "seam gap {}",
-        fused.seam_gap_max_m
-    );
-    assert!(
-        fused.seam_normal_jump_deg < 5.0,
-        "normal jump {}",
-        fused.seam_normal_jump_deg
-    );
-    assert!(
-        fused.uncovered_m2 < 1e-3,
-        "{} m² left uncovered",
-        fused.uncovered_m2
-    );
-}
-
-#[test]
-fn holes_are_reported() {
-    // Trimming the patch to almost nothing leaves the removed surface bare.
-    let cfg = FusionConfig {
-        trim_voxels: 0.02,
-        ..FusionConfig::default()
-    };
-    let fused = fuse(
-        &Mesh::plane(8, 8.0, 0.0),
-        &dented_plane(),
-        &[dent_box()],
-        &cfg,
-    )
-    .unwrap();
-    eprintln!("over-trimmed patch: {:.3} m² uncovered", fused.uncovered_m2);
-    assert!(
-        fused.uncovered_m2 > 1.0,
-        "{} m² uncovered",
-        fused.uncovered_m2
-    );
 }
