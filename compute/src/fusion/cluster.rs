@@ -3,12 +3,12 @@
 
 use twinvault_schema::Mesh;
 
-use super::kept::KeptSurface;
 use super::points::mesh_samples;
 use super::poisson::{SolveStats, screened_poisson};
 use super::region::Region;
 use super::seam::{Seam, measure_seam, snap_border, uncovered_area};
-use super::stitch::clip_patch;
+use super::stitch::{append, clip_patch, select};
+use super::triangles::TriangleIndex;
 use super::{FusionConfig, OrientedPoint};
 use crate::Result;
 use crate::metrics::KdTree;
@@ -52,21 +52,28 @@ pub(crate) fn fuse_cluster(
     from_parent.extend_from_slice(&from_removed);
     let points: Vec<OrientedPoint> = from_updated.iter().chain(&from_parent).copied().collect();
     let search = ring.max(4.0 * h);
-    let kept_surface = KeptSurface::near(kept, region, search);
+    let kept_index = TriangleIndex::near(kept, region, search);
+    // Where the patch may be: the parent surface it replaces and the update.
+    let touched: Vec<bool> = updated
+        .triangles
+        .iter()
+        .map(|t| region.touches_changed(&t.map(|v| updated.positions[v as usize].map(f64::from))))
+        .collect();
+    let mut replaced = removed.clone();
+    replaced.normals.clear();
+    let replaced = append(replaced, &select(updated, &touched), false);
+    let footprint = TriangleIndex::near(&replaced, region, search);
     let (mut patch, solve) = match points_bounds(&points) {
         Some(bounds) => {
             let surface = screened_poisson(&points, bounds, &cfg.poisson)?;
-            let positions: Vec<[f64; 3]> =
-                points.iter().map(|p| p.position.map(f64::from)).collect();
-            let tree = KdTree::new(&positions);
             let trim = cfg.trim_voxels * h;
             let min_component = cfg.min_component_triangles;
             let patch = clip_patch(
                 &surface.mesh,
                 region,
-                &tree,
+                &footprint,
                 trim,
-                &kept_surface,
+                &kept_index,
                 h,
                 min_component,
             );
@@ -76,12 +83,12 @@ pub(crate) fn fuse_cluster(
     };
     // Border vertices this close to kept surface are seam; farther ones are open edges.
     let band = 1.5 * h;
-    let before = measure_seam(&patch, &kept_surface, band);
-    let snap_max = snap_border(&mut patch, &kept_surface, region, band);
-    let after = measure_seam(&patch, &kept_surface, band);
+    let before = measure_seam(&patch, &kept_index, band);
+    let snap_max = snap_border(&mut patch, &kept_index, region, band);
+    let after = measure_seam(&patch, &kept_index, band);
     let vertices: Vec<[f64; 3]> = patch.positions.iter().map(|p| p.map(f64::from)).collect();
     let patch_tree = KdTree::new(&vertices);
-    let uncovered = uncovered_area(&from_removed, &patch_tree, &kept_surface, band, 0.5 * h);
+    let uncovered = uncovered_area(&from_removed, &patch_tree, &kept_index, band, 0.5 * h);
     Ok(Piece {
         seam: Seam {
             vertices: before.vertices,

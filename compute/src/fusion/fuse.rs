@@ -6,6 +6,7 @@ use twinvault_store::tiles::cut_tiles;
 
 use super::FusionConfig;
 use super::cluster::fuse_cluster;
+use super::grow::grow_regions;
 use super::poisson::SolveStats;
 use super::region::{Region, tile_of};
 use super::seam::Seam;
@@ -51,13 +52,18 @@ pub struct Fused {
 /// The region is the changed boxes grown by `region_margin_m` and snapped out to
 /// whole tiles of `tile_size_m`, a triangle's tile being the one holding its
 /// centroid as the store cuts tiles. Samples (triangle pieces, area-weighted, see
-/// [`mesh_samples`](super::mesh_samples)) come from `updated` inside the changed boxes and from `parent`
-/// elsewhere within `padding_voxels` of the region, so the solution is pinned to
-/// the old surface across the region's border. Boxes whose tiles lie more than a
-/// tile apart are solved on separate grids. The Poisson patch is kept in the
-/// region's tiles, near the samples; the parent keeps every triangle outside them.
-/// No change gives the parent back. Refuses bad indices, partial normals and the
-/// configurations [`screened_poisson`](super::screened_poisson) refuses.
+/// [`mesh_samples`](super::mesh_samples)) come from `updated` inside the changed
+/// boxes and from `parent` elsewhere within `padding_voxels` of the region, so the
+/// solution is pinned to the old surface across the region's border. Boxes whose
+/// tiles lie more than a tile apart are solved on separate grids.
+///
+/// The parent keeps every triangle outside the region's tiles, and those of its
+/// tiles that reach more than half a voxel out of it away from the changed boxes
+/// (removing them would open holes the patch cannot fill). The Poisson patch is
+/// kept in the region's tiles, near the samples, where no kept triangle already
+/// covers it; its border is then snapped onto the kept triangles. No change gives
+/// the parent back. Refuses bad indices, partial normals and the configurations
+/// [`screened_poisson`](super::screened_poisson) refuses.
 pub fn fuse(
     parent: &Mesh,
     updated: &Mesh,
@@ -77,6 +83,8 @@ pub fn fuse(
         ));
     }
     let h = cfg.poisson.voxel_size;
+    let groups = Region::clusters(changed, cfg.region_margin_m, cfg.tile_size_m)?;
+    let (groups, region) = grow_regions(groups, parent, 0.5 * h)?;
     let tile_size = region.tile_size;
     let inside: Vec<bool> = parent
         .triangles
@@ -103,8 +111,8 @@ pub fn fuse(
     let mut patch = Mesh::default();
     let mut seams = Vec::new();
     let (mut points_updated, mut points_kept, mut solves) = (0, 0, Vec::new());
-    for cluster in Region::clusters(changed, cfg.region_margin_m, tile_size)? {
-        let piece = fuse_cluster(updated, &kept, &removed, &cluster, cfg)?;
+    for cluster in &groups {
+        let piece = fuse_cluster(updated, &kept, &removed, cluster, cfg)?;
         patch = append(patch, &piece.patch, true);
         seams.push(piece.seam);
         points_updated += piece.points_updated;

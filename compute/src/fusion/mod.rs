@@ -5,6 +5,13 @@
 //! touched, so every other tile stays byte-identical and is shared with the parent
 //! version.
 //!
+//! [`screened_poisson`] is the solver on its own (any oriented, area-weighted
+//! points, e.g. from [`mesh_samples`]); [`fuse`] picks the region (whole tiles, by
+//! the store's tile rule, grown over coarse triangles the change touches), solves
+//! each group of nearby changes on its own grid, clips the patch to the region and
+//! to the surface it replaces, snaps its border onto the kept parent triangles and
+//! reports the seam (gap, snap distance, normal jump, uncovered area).
+//!
 //! ```
 //! use twinvault_compute::fusion::{
 //!     FusionConfig, OrientedPoint, PoissonConfig, fuse, screened_poisson,
@@ -43,7 +50,7 @@
 
 mod cluster;
 mod fuse;
-mod kept;
+mod grow;
 mod lattice;
 mod points;
 mod poisson;
@@ -57,6 +64,7 @@ mod tests;
 mod tests_fuse;
 #[cfg(test)]
 mod tests_seam;
+mod triangles;
 
 pub use fuse::{Fused, fuse};
 pub use points::mesh_samples;
@@ -144,8 +152,9 @@ pub struct FusionConfig {
     pub tile_size_m: f64,
     /// Spacing of the samples taken from the meshes, in voxels.
     pub sample_spacing_voxels: f64,
-    /// Patch triangles farther than this from every sample are dropped, in voxels:
-    /// Poisson closes open surfaces with sheets where no point was.
+    /// Patch triangles must lie over the surface they replace (the removed parent
+    /// triangles and the update inside the changed boxes) within this height, in
+    /// voxels: Poisson closes open surfaces with sheets where no point was.
     pub trim_voxels: f64,
     /// Patch pieces of fewer triangles are dropped (the largest is always kept).
     pub min_component_triangles: usize,

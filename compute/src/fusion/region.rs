@@ -7,7 +7,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use crate::{ComputeError, Result};
 
 /// More tiles than this in one region is taken for a mistaken box.
-const MAX_REGION_TILES: usize = 1 << 20;
+pub(crate) const MAX_REGION_TILES: usize = 1 << 20;
 
 /// The tile of a triangle, exactly as `twinvault_store::tiles::cut_tiles` computes
 /// it: the corners summed in f32, then divided in f64.
@@ -179,7 +179,7 @@ impl Region {
 }
 
 /// Inclusive tile index range of a box, saturating at `i32`'s ends.
-fn tile_range([lo, hi]: [[f64; 3]; 2], tile_size: f64) -> [[i32; 3]; 2] {
+pub(crate) fn tile_range([lo, hi]: [[f64; 3]; 2], tile_size: f64) -> [[i32; 3]; 2] {
     [
         lo.map(|v| (v / tile_size).floor() as i32),
         hi.map(|v| (v / tile_size).floor() as i32),

@@ -8,8 +8,8 @@ use rayon::prelude::*;
 use twinvault_schema::Mesh;
 
 use super::OrientedPoint;
-use super::kept::KeptSurface;
 use super::region::{Region, tile_of};
+use super::triangles::TriangleIndex;
 use crate::metrics::KdTree;
 
 /// How well the patch meets the surface it replaces part of.
@@ -51,7 +51,7 @@ impl Seam {
 /// Measures the seam at the patch's border vertices that have kept surface within
 /// `reach`: each one's distance to it and the angle between the two normals. The
 /// patch's other border vertices are open edges, where the parent has no surface.
-pub(crate) fn measure_seam(patch: &Mesh, kept: &KeptSurface, reach: f64) -> Seam {
+pub(crate) fn measure_seam(patch: &Mesh, kept: &TriangleIndex, reach: f64) -> Seam {
     let found: Vec<(f64, f64)> = border_vertices(patch)
         .par_iter()
         .filter_map(|&v| {
@@ -78,7 +78,12 @@ pub(crate) fn measure_seam(patch: &Mesh, kept: &KeptSurface, reach: f64) -> Seam
 /// Moves the patch's border vertices within `snap` of the kept surface onto it,
 /// closing the crack between the two; a move that takes one of the vertex's
 /// triangles out of the region's tiles is undone. Returns the largest move kept.
-pub(crate) fn snap_border(patch: &mut Mesh, kept: &KeptSurface, region: &Region, snap: f64) -> f64 {
+pub(crate) fn snap_border(
+    patch: &mut Mesh,
+    kept: &TriangleIndex,
+    region: &Region,
+    snap: f64,
+) -> f64 {
     let moves: Vec<(usize, [f32; 3], f64)> = border_vertices(patch)
         .par_iter()
         .filter_map(|&v| {
@@ -139,7 +144,7 @@ pub(crate) fn snap_border(patch: &mut Mesh, kept: &KeptSurface, region: &Region,
 pub(crate) fn uncovered_area(
     samples: &[OrientedPoint],
     patch: &KdTree,
-    kept: &KeptSurface,
+    kept: &TriangleIndex,
     patch_reach: f64,
     kept_reach: f64,
 ) -> f64 {

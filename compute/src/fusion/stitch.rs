@@ -1,25 +1,25 @@
 //! Joining a Poisson patch to the parent mesh: the patch is clipped to the region's
-//! tiles and trimmed to where points were, and the parent's triangles outside the
+//! tiles and to the surface it replaces, and the parent's triangles outside the
 //! region are kept byte for byte.
 
 use rayon::prelude::*;
 use twinvault_schema::Mesh;
 
-use super::kept::KeptSurface;
 use super::region::{Region, tile_of};
+use super::triangles::TriangleIndex;
 use crate::mesh::keep_largest_components;
-use crate::metrics::KdTree;
 
 /// The patch's triangles whose tile (by the store's rule) is in the region, whose
-/// centroid lies within `trim` of a sample point and is not covered (within
-/// `cover`) by a kept parent triangle; then components of fewer than
-/// `min_component` triangles dropped (the largest is always kept).
+/// centroid lies over the surface it replaces (`footprint`, within `trim`; so no
+/// sheet closes open borders) and is not covered (within `cover`) by a kept
+/// parent triangle; then components of fewer than `min_component` triangles
+/// dropped (the largest is always kept).
 pub(crate) fn clip_patch(
     patch: &Mesh,
     region: &Region,
-    samples: &KdTree,
+    footprint: &TriangleIndex,
     trim: f64,
-    kept: &KeptSurface,
+    kept: &TriangleIndex,
     cover: f64,
     min_component: usize,
 ) -> Mesh {
@@ -31,10 +31,9 @@ pub(crate) fn clip_patch(
             let centroid: [f64; 3] =
                 std::array::from_fn(|k| corners.iter().map(|c| f64::from(c[k])).sum::<f64>() / 3.0);
             region.contains_tile(&tile_of(corners, region.tile_size))
-                && samples
-                    .nearest(centroid)
-                    .is_some_and(|n| n.distance <= trim)
-                && !kept.covers(centroid, cover)
+                // A millimetre of slack so centroids over shared edges count.
+                && footprint.covers(centroid, trim, -1e-3)
+                && !kept.covers(centroid, cover, 0.0)
         })
         .collect();
     let clipped = select(patch, &keep);

@@ -6,7 +6,7 @@ use std::time::Instant;
 use twinvault_schema::Mesh;
 use twinvault_store::tiles::cut_tiles;
 
-use super::kept::closest_on_triangle;
+use super::triangles::closest_on_triangle;
 use super::*;
 
 pub(super) const DENT_CENTRE: [f64; 2] = [3.0, 3.0];

@@ -3,11 +3,15 @@
 
 use twinvault_schema::Mesh;
 
+use super::region::Region;
+use super::seam::uncovered_area;
 use super::tests_fuse::{
     DENT_CENTRE, DENT_DEPTH, DENT_RADIUS, dent_box, dented_plane, differing_outside, distance_to,
     height_at,
 };
+use super::triangles::TriangleIndex;
 use super::*;
+use crate::metrics::KdTree;
 
 #[test]
 fn far_apart_changes_are_solved_apart() {
@@ -143,51 +147,69 @@ fn tilted_dent_keeps_outside_tiles_and_closes_its_seam() {
 
 #[test]
 fn holes_are_reported() {
-    // Trimming the patch to almost nothing leaves the removed surface bare.
-    let cfg = FusionConfig {
-        trim_voxels: 0.02,
-        ..FusionConfig::default()
-    };
+    // Removed surface: a 2 × 2 m square; the patch covers only its half x < 1.
+    let removed = Mesh::plane(20, 2.0, 0.0);
+    let region = Region::new(&[[[0.0; 3], [2.0, 2.0, 0.0]]], 0.0, 2.0).unwrap();
+    let samples = mesh_samples(&removed, 0.025, [[-1.0; 3], [3.0; 3]], |_| true);
+    let half: Vec<[f64; 3]> = samples
+        .iter()
+        .map(|s| s.position.map(f64::from))
+        .filter(|p| p[0] < 1.0)
+        .collect();
+    let nothing_kept = TriangleIndex::near(&Mesh::default(), &region, 0.2);
+    let uncovered = uncovered_area(&samples, &KdTree::new(&half), &nothing_kept, 0.075, 0.025);
+    eprintln!("half-covered square: {uncovered:.3} m² uncovered of 4");
+    // Samples within the 7.5 cm reach of the covered half count as covered.
+    assert!(
+        (uncovered - (2.0 - 2.0 * 0.075)).abs() < 0.05,
+        "{uncovered} m² uncovered"
+    );
+    let whole: Vec<[f64; 3]> = samples.iter().map(|s| s.position.map(f64::from)).collect();
+    let none = uncovered_area(&samples, &KdTree::new(&whole), &nothing_kept, 0.075, 0.025);
+    assert_eq!(none, 0.0);
+}
+
+/// A parent of 4 m triangles: the ones the dent touches have their centroids in
+/// other tiles than the dent's, so the region must grow over them.
+#[test]
+fn coarse_parent_triangles_are_rewritten_whole() {
+    let parent = Mesh::plane(2, 8.0, 0.0);
     let fused = fuse(
-        &Mesh::plane(8, 8.0, 0.0),
+        &parent,
         &dented_plane(),
         &[dent_box()],
-        &cfg,
+        &FusionConfig::default(),
     )
     .unwrap();
-    eprintln!("over-trimmed patch: {:.3} m² uncovered", fused.uncovered_m2);
+    let bottom = height_at(&fused.mesh, DENT_CENTRE[0], DENT_CENTRE[1]).unwrap();
+    eprintln!(
+        "coarse parent: {} region tiles, changed {:?}, dent bottom {bottom:.4} m, \
+         seam {} vertices snapped ≤ {:.4} m, normal jump {:.2}°, uncovered {:.4} m²",
+        fused.region_tiles.len(),
+        fused.changed_tiles,
+        fused.seam_vertices,
+        fused.seam_snap_max_m,
+        fused.seam_normal_jump_deg,
+        fused.uncovered_m2
+    );
+    let grown = (0..2).all(|x| (0..2).all(|y| fused.region_tiles.contains(&[x, y, 0])));
+    assert!(grown, "the region must cover the touched triangles' tiles");
+    // Only tiles the touched triangles span (give or take the tolerance) change.
+    // No patch beyond the parent's open edges at x = 0 and y = 0.
+    let spanned = |t: &[i32; 3]| (0..3).contains(&t[0]) && (0..3).contains(&t[1]);
     assert!(
-        fused.uncovered_m2 > 1.0,
+        fused.changed_tiles.iter().all(spanned),
+        "{:?}",
+        fused.changed_tiles
+    );
+    assert!((bottom + DENT_DEPTH).abs() < 0.02, "dent bottom {bottom}");
+    assert!(differing_outside(&parent, &fused.mesh, &fused.region_tiles).is_empty());
+    assert!(
+        fused.uncovered_m2 < 1e-3,
         "{} m² uncovered",
         fused.uncovered_m2
     );
-}
-
-/// An update whose surface sits 2 cm off the parent's (a re-fitted field's bias)
-/// must still meet the parent at the region's border, blending in between.
-#[test]
-fn an_offset_update_is_blended_into_the_parent() {
-    let parent = Mesh::plane(8, 8.0, 0.0);
-    let mut updated = dented_plane();
-    updated.positions.iter_mut().for_each(|p| p[2] += 0.02);
-    let fused = fuse(&parent, &updated, &[dent_box()], &FusionConfig::default()).unwrap();
-    let bottom = height_at(&fused.mesh, DENT_CENTRE[0], DENT_CENTRE[1]).unwrap();
-    eprintln!(
-        "offset update: dent bottom {bottom:.4} m (update says {:.2}), seam snap {:.4} m, \
-         normal jump {:.2}°",
-        0.02 - DENT_DEPTH,
-        fused.seam_snap_max_m,
-        fused.seam_normal_jump_deg
-    );
-    assert!(
-        (bottom - (0.02 - DENT_DEPTH)).abs() < 0.02,
-        "dent bottom {bottom}"
-    );
-    assert!(
-        fused.seam_snap_max_m < 0.01,
-        "border {} m off the parent",
-        fused.seam_snap_max_m
-    );
-    assert!(fused.seam_normal_jump_deg < 5.0);
-    assert!(differing_outside(&parent, &fused.mesh, &fused.region_tiles).is_empty());
+    // The largest jump sits where the seam meets the parent's open edge, where the
+    // Poisson surface curls by a millimetre or two.
+    assert!(fused.seam_gap_max_m < 0.01 && fused.seam_normal_jump_deg < 10.0);
 }

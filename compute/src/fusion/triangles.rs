@@ -1,6 +1,6 @@
-//! The parent triangles a fusion keeps near its region, bucketed for closest-point
-//! queries: where the patch must stop (it is covered there) and what its border
-//! snaps onto.
+//! Triangles near a region, bucketed for closest-point and cover queries: the
+//! parent triangles a fusion keeps (where the patch must stop, what its border
+//! snaps onto) and the surface the patch replaces (where the patch may be).
 
 use std::collections::HashMap;
 
@@ -12,7 +12,7 @@ use super::region::Region;
 /// A triangle spanning more buckets than this goes to a list every query scans.
 const MAX_BUCKETS_PER_TRIANGLE: i64 = 512;
 
-struct Kept {
+struct Indexed {
     corners: [[f64; 3]; 3],
     /// Axis-aligned min/max, to skip far triangles cheaply.
     bounds: [[f64; 3]; 2],
@@ -20,7 +20,7 @@ struct Kept {
     normal: [f64; 3],
 }
 
-/// The closest kept surface point to a query.
+/// The closest indexed surface point to a query.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Closest {
     pub(crate) distance: f64,
@@ -28,16 +28,16 @@ pub(crate) struct Closest {
     pub(crate) normal: [f64; 3],
 }
 
-/// Kept triangles whose box comes within `reach` of the region's box, in buckets
-/// of edge `reach`; queries look at most `reach` away.
-pub(crate) struct KeptSurface {
-    triangles: Vec<Kept>,
+/// Triangles whose box comes within `reach` of the region's box, in buckets of
+/// edge `reach`; queries look at most `reach` away.
+pub(crate) struct TriangleIndex {
+    triangles: Vec<Indexed>,
     reach: f64,
     buckets: HashMap<[i64; 3], Vec<u32>>,
     large: Vec<u32>,
 }
 
-impl KeptSurface {
+impl TriangleIndex {
     pub(crate) fn near(mesh: &Mesh, region: &Region, reach: f64) -> Self {
         let mut surface = Self {
             triangles: Vec::new(),
@@ -76,7 +76,7 @@ impl KeptSurface {
                     }
                 }
             }
-            surface.triangles.push(Kept {
+            surface.triangles.push(Indexed {
                 corners,
                 bounds,
                 normal,
@@ -106,7 +106,7 @@ impl KeptSurface {
         ids
     }
 
-    /// The closest kept point within `limit` (at most the reach); ties go to the
+    /// The closest point within `limit` (at most the reach); ties go to the
     /// lowest triangle, so answers are reproducible.
     pub(crate) fn closest(&self, p: [f64; 3], limit: f64) -> Option<Closest> {
         let mut best: Option<Closest> = None;
@@ -129,9 +129,9 @@ impl KeptSurface {
         best
     }
 
-    /// Whether `p` lies within `height` of a kept triangle's plane and projects
-    /// strictly inside it: the parent already has surface there.
-    pub(crate) fn covers(&self, p: [f64; 3], height: f64) -> bool {
+    /// Whether `p` lies within `height` of a triangle's plane and projects inside it
+    /// by more than `inside_by` (negative: that far outside still counts).
+    pub(crate) fn covers(&self, p: [f64; 3], height: f64, inside_by: f64) -> bool {
         self.around(p).into_iter().any(|id| {
             let t = &self.triangles[id as usize];
             let [a, b, c] = t.corners;
@@ -141,9 +141,10 @@ impl KeptSurface {
             let h = dot(sub(p, a), n);
             let q: [f64; 3] = std::array::from_fn(|k| p[k] - h * n[k]);
             h.abs() <= height
-                && [(a, b), (b, c), (c, a)]
-                    .iter()
-                    .all(|(s, e)| dot(cross(sub(*e, *s), sub(q, *s)), n) > 0.0)
+                && [(a, b), (b, c), (c, a)].iter().all(|(s, e)| {
+                    let edge = sub(*e, *s);
+                    dot(cross(edge, sub(q, *s)), n) > inside_by * length(edge)
+                })
         })
     }
 }
