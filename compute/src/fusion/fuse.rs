@@ -16,7 +16,8 @@ use crate::{ComputeError, Result};
 /// A fused surface and what it took.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Fused {
-    /// The parent's triangles outside the region, in their order and with their
+    /// The parent's kept triangles (all outside the region, and region triangles
+    /// reaching out of it away from the change) in their order and with their
     /// vertices' exact coordinates, then the patch: written with the same tile
     /// size, every tile outside the region is the parent's byte for byte.
     pub mesh: Mesh,
@@ -24,9 +25,11 @@ pub struct Fused {
     pub changed_tiles: Vec<[i32; 3]>,
     /// Every tile of the region (the most that may differ), in key order.
     pub region_tiles: Vec<[i32; 3]>,
-    /// Border vertices of the patch with kept parent surface nearby.
+    /// Border vertices of the patch within 1.5 voxels of kept parent surface
+    /// (border vertices farther away are open edges of the surface).
     pub seam_vertices: usize,
-    /// Largest and mean distance of those to the kept triangles (after snapping), metres.
+    /// Largest and mean distance of those to the kept triangles after snapping,
+    /// metres: what the stored mesh has (non-zero where a snap had to be undone).
     pub seam_gap_max_m: f64,
     pub seam_gap_mean_m: f64,
     /// Largest angle between the patch's normal there and the parent's, degrees.
@@ -37,7 +40,8 @@ pub struct Fused {
     /// Removed parent surface (outside the changed boxes) that neither the patch
     /// nor a kept triangle covers, m²: holes, expected 0.
     pub uncovered_m2: f64,
-    /// Samples taken from `updated` (inside the changed boxes) and from `parent`.
+    /// Samples taken from `updated` (inside the changed boxes) and from `parent`
+    /// (around them, within `padding_voxels` of the region).
     pub points_updated: usize,
     pub points_kept: usize,
     /// One solve per group of changed boxes (those more than a tile apart are
