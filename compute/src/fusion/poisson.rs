@@ -15,7 +15,8 @@ use crate::{ComputeError, Result};
 /// A reconstructed surface and how the solve went.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PoissonSurface {
-    /// The level set, welded, normals pointing out of the surface the points bound.
+    /// The level set, welded, wound and normalled (area-weighted face normals) to
+    /// face the way the points' normals do.
     pub mesh: Mesh,
     pub stats: SolveStats,
 }
@@ -39,8 +40,9 @@ pub struct SolveStats {
 /// grown by `cfg.padding_voxels`. Points outside `bounds`, non-finite ones and those
 /// without a positive area or a non-zero normal are ignored. χ is high inside (the
 /// side the normals point away from), so [`marching_cubes`] orients the result
-/// like the normals. Deterministic: the same input gives the same bits whatever
-/// the thread count.
+/// like the normals. The grid's faces have natural (zero-flux) boundaries: an
+/// open surface bends there, so keep `padding_voxels` beyond what you keep.
+/// Deterministic: the same input gives the same bits whatever the thread count.
 pub fn screened_poisson(
     points: &[OrientedPoint],
     bounds: [[f64; 3]; 2],
