@@ -213,3 +213,32 @@ fn coarse_parent_triangles_are_rewritten_whole() {
     // Poisson surface curls by a millimetre or two.
     assert!(fused.seam_gap_max_m < 0.01 && fused.seam_normal_jump_deg < 10.0);
 }
+
+/// An update whose surface sits 2 cm off the parent's (a re-fitted field's bias)
+/// must still meet the parent at the region's border, blending in between.
+#[test]
+fn an_offset_update_is_blended_into_the_parent() {
+    let parent = Mesh::plane(8, 8.0, 0.0);
+    let mut updated = dented_plane();
+    updated.positions.iter_mut().for_each(|p| p[2] += 0.02);
+    let fused = fuse(&parent, &updated, &[dent_box()], &FusionConfig::default()).unwrap();
+    let bottom = height_at(&fused.mesh, DENT_CENTRE[0], DENT_CENTRE[1]).unwrap();
+    eprintln!(
+        "offset update: dent bottom {bottom:.4} m (update says {:.2}), seam snap {:.4} m, \
+         normal jump {:.2}°",
+        0.02 - DENT_DEPTH,
+        fused.seam_snap_max_m,
+        fused.seam_normal_jump_deg
+    );
+    assert!(
+        (bottom - (0.02 - DENT_DEPTH)).abs() < 0.02,
+        "dent bottom {bottom}"
+    );
+    assert!(
+        fused.seam_snap_max_m < 0.01,
+        "border {} m off the parent",
+        fused.seam_snap_max_m
+    );
+    assert!(fused.seam_normal_jump_deg < 5.0);
+    assert!(differing_outside(&parent, &fused.mesh, &fused.region_tiles).is_empty());
+}
