@@ -7,8 +7,10 @@
 //! (Chamfer, F1, PSNR) and `reconstruct`, which chains them; `change`
 //! (equations 15–17 and a dense CRF) compares a new epoch with the twin;
 //! `localize` (equations 9–14) poses a new image against the twin and gives its
-//! pixels' scene coordinates. `jobs` load records, call them and commit a
-//! version. The local update and fusion arrive with the update issue.
+//! pixels' scene coordinates; `update` re-fits only the field bricks a change
+//! touches (equation 18); `fusion` stitches the re-fitted surface into its
+//! parent by screened Poisson, rewriting only the touched mesh tiles. `jobs`
+//! load records, call them and commit a version.
 //!
 //! ```
 //! use twinvault_compute::freq::{EnhanceConfig, ImageF32, enhance};
@@ -24,6 +26,7 @@ pub mod change;
 mod error;
 pub mod field;
 pub mod freq;
+pub mod fusion;
 pub mod inputs;
 pub mod jobs;
 pub mod localize;
