@@ -1,12 +1,16 @@
 //! The demo's pipeline stages on a synthetic bridge of their own: synthesise
-//! four epochs, ingest them, reconstruct the first, skip the per-epoch update
-//! (not built yet), diagnose every epoch, and export the twin as GLB. Each
-//! stage says on stderr what it did.
+//! four epochs, ingest them, reconstruct the first, update the twin with each
+//! later one (an epoch the coarse demo twin cannot register is said and
+//! skipped), diagnose every epoch, and export the twin as GLB. Each stage says
+//! on stderr what it did.
 
 use std::path::{Path, PathBuf};
 
 use serde::Serialize;
-use twinvault_compute::jobs::{ReconstructJob, run_reconstruct};
+use twinvault_compute::ComputeError;
+use twinvault_compute::jobs::{
+    ReconstructJob, UpdateJob, UpdateOptions, run_reconstruct, run_update,
+};
 use twinvault_compute::reconstruct::ReconstructOptions;
 use twinvault_diagnose::report::ReportBackend;
 use twinvault_ingest::epoch::ingest_epoch;
@@ -36,7 +40,8 @@ pub struct PipelineSummary {
     pub synth: PathBuf,
     pub reconstructed_version: String,
     pub reconstruct_seconds: f64,
-    pub update: &'static str,
+    /// Per later epoch: what its update did, or why it was not registered.
+    pub updates: Vec<String>,
     pub diagnoses: Vec<DiagnoseReport>,
     /// None when the reconstruction found no surface (too coarse a field).
     pub glb: Option<PathBuf>,
@@ -74,6 +79,21 @@ fn reconstruct_options(quick: bool) -> anyhow::Result<ReconstructOptions> {
     o.train.coarse.voxel_size = coarse;
     o.train.fine.voxel_size = fine;
     Ok(o)
+}
+
+/// The update of one later epoch, with the demo's reduced fit.
+fn update_job(date: &'static str, quick: bool) -> UpdateJob<'static> {
+    let mut options = UpdateOptions::default();
+    let stage = &mut options.update.refine.stage;
+    (stage.iterations, stage.rays_per_batch) = if quick { (5, 256) } else { (60, 1024) };
+    UpdateJob {
+        asset: PIPELINE_ASSET,
+        epoch: date,
+        views: None,
+        options,
+        actor: ACTOR,
+        cancel: None,
+    }
 }
 
 /// The synthetic bridge's components as the asset records them (AASHTO elements).
@@ -162,8 +182,31 @@ pub fn run_pipeline(
         rec.seconds,
         &rec.version[..12]
     ));
-    let update = "skipped (not built yet: issue 5)";
-    say(format!("stage update: {update}"));
+    let mut updates = Vec::new();
+    for (_, date) in &EPOCHS[1..] {
+        let line = match run_update(store, &update_job(date, quick), &mut |_| {}) {
+            Ok(u) => format!(
+                "epoch {date}: {:.2} % of pixels changed, {} of {} bricks re-fitted, {} mesh tiles rewritten, {:.1} s -> version {}",
+                100.0 * u.changed_fraction.iter().sum::<f64>()
+                    / u.changed_fraction.len().max(1) as f64,
+                u.trainable_bricks,
+                u.total_bricks,
+                u.changed_tiles,
+                u.seconds,
+                &u.version[..12]
+            ),
+            // A coarse demo twin may not register every epoch: said, and the next tried.
+            Err(e @ ComputeError::NotRegistered { .. }) => {
+                let why = std::error::Error::source(&e)
+                    .map(|s| s.to_string())
+                    .unwrap_or_default();
+                format!("epoch {date}: {e}: {why}")
+            }
+            Err(e) => return Err(e.into()),
+        };
+        say(format!("stage update: {line}"));
+        updates.push(line);
+    }
     let backend = ReportBackend::Grounded;
     let reports = dir.join("diagnosis");
     let mut diagnoses = Vec::new();
@@ -204,7 +247,7 @@ pub fn run_pipeline(
         synth,
         reconstructed_version: rec.version,
         reconstruct_seconds: rec.seconds,
-        update,
+        updates,
         diagnoses,
         glb,
         glb_triangles,

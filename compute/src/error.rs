@@ -22,6 +22,15 @@ pub enum ComputeError {
         #[source]
         source: TrainError,
     },
+    #[error(
+        "could not register image {image} of epoch {epoch} against the twin; nothing was stored"
+    )]
+    NotRegistered {
+        epoch: String,
+        image: String,
+        #[source]
+        source: crate::localize::LocalizeError,
+    },
     #[error("updating {asset:?} with epoch {epoch}")]
     Update {
         asset: String,

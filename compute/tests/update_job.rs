@@ -1,71 +1,181 @@
-//! The update job on a tiny synthetic bridge: epoch 0 reconstructed, epoch 12
-//! (a spall deepened, cracks grown) followed by a local update that shares
-//! the parent's untouched bricks, stores its masks, and is replayable.
+//! The update job on an analytic wall: the twin on `main` is flat, the new
+//! epoch shows its middle pushed back 20 cm, from priors a little off. The job
+//! registers, finds the dent, re-fits only its bricks and stores its masks;
+//! a prior 2 m off or a cancel stores nothing.
 
 use std::sync::atomic::AtomicBool;
 
 use twinvault_compute::ComputeError;
+use twinvault_compute::field::{
+    Background, CHANNELS, DENSITY, PinholeCamera, TrainConfig, TrainedField, VoxelField,
+    settings_for,
+};
+use twinvault_compute::inputs::encode_png;
+use twinvault_compute::jobs::reconstruct::MESH_TILE_M;
 use twinvault_compute::jobs::*;
-use twinvault_compute::reconstruct::ReconstructOptions;
-use twinvault_ingest::epoch::ingest_epoch;
-use twinvault_ingest::synth::{Scene, SynthConfig, epoch_dir_name, write_scene};
+use twinvault_compute::reconstruct::{render_view, surface};
 use twinvault_schema::ObjectId;
-use twinvault_schema::record::{AssetKind, FieldTree};
+use twinvault_schema::camera::pose_record;
+use twinvault_schema::record::{
+    AssetKind, Epoch, FieldTree, Image, Intrinsics, JobSpec, TwinVersion,
+};
 use twinvault_store::bricks::changed_bricks;
-use twinvault_store::{RefKind, Store};
+use twinvault_store::tiles::{read_mesh, write_mesh};
+use twinvault_store::{NewVersion, RefKind, Store};
 
-const BOUNDS: [[f64; 3]; 2] = [[-11.5, -8.0, -1.0], [11.5, 8.0, 7.0]];
-const DATES: [(u32, &str); 2] = [(0, "2027-01-15"), (12, "2028-01-15")];
+const DATE: &str = "2028-01-15";
+const SIZE: (usize, usize) = (160, 120);
 
-fn reconstructed_store() -> (tempfile::TempDir, Store) {
-    let dir = tempfile::tempdir().unwrap();
-    let config = SynthConfig {
-        scene: Scene::Bridge,
-        seed: 1,
-        views: 3,
-        closeups: 1,
-        epochs: DATES.iter().map(|d| d.0).collect(),
-        width: 96,
-        height: 72,
-        point_spacing: 0.3,
-    };
-    let synth = dir.path().join("synth");
-    write_scene(&config, &synth, &mut |_| {}).unwrap();
-    let store = Store::init(dir.path().join("store")).unwrap();
-    store
-        .create_asset("br", AssetKind::Bridge, "Bridge", "test")
-        .unwrap();
-    for (month, date) in DATES {
-        let path = synth.join(epoch_dir_name(month));
-        ingest_epoch(&store, "br", date, &path, "test", &mut |_, _| {}).unwrap();
+/// A 4 × 4 m wall facing −z at z = 1.5 m with a multi-scale texture; inside
+/// the dent's square its face sits `dent` metres further back, darker.
+fn wall(dent: f32) -> TrainedField {
+    let mut field = VoxelField::empty([40, 40, 24], [0.0; 3], 0.1, 1e-4);
+    let logit = |c: f32| (c / (1.0 - c)).ln();
+    for z in 0..24 {
+        for y in 0..40 {
+            for x in 0..40 {
+                let p = field.centre(x, y, z);
+                // Inside one stored brick (16 voxels: 1.6–3.2 m), margin included.
+                let in_dent = (2.0..2.8).contains(&p[0]) && (2.0..2.8).contains(&p[1]);
+                let face = if in_dent { 1.5 + dent } else { 1.5 };
+                let solid = p[2] >= face && p[2] <= face + 0.4;
+                let t = 0.25 * value_noise(p[0], p[1], 0.3) + 0.12 * value_noise(p[0], p[1], 0.12);
+                let grey = if in_dent && dent > 0.0 {
+                    0.3 + 0.5 * t
+                } else {
+                    0.5 + t
+                };
+                let o = field.voxel_index(x, y, z) * CHANNELS;
+                // σ ≈ 50 per metre inside: opaque within a voxel.
+                field.grid.data[o + DENSITY] = if solid { 57.0 } else { -8.0 };
+                for c in 1..CHANNELS {
+                    field.grid.data[o + c] = logit(grey.clamp(0.05, 0.95));
+                }
+            }
+        }
     }
-    let mut o = ReconstructOptions::default();
-    o.scale_iterations(0.02).unwrap();
-    o.set_rays_per_batch(256).unwrap();
-    o.train.coarse.voxel_size = 0.8;
-    o.train.fine.voxel_size = 0.4;
-    let job = ReconstructJob {
-        asset: "br",
-        epoch: DATES[0].1,
-        views: None,
-        options: o,
-        bounds: Some(BOUNDS),
-        actor: "test",
-        cancel: None,
+    let settings = settings_for(&field, &TrainConfig::default());
+    TrainedField {
+        field,
+        background: Background::new(8, 4),
+        settings,
+        final_mse: 0.0,
+        plane_points: 0,
+        line_points: 0,
+        occupied_fraction: 1.0,
+    }
+}
+
+/// Smooth noise in [−1, 1] on a lattice of `cell` metres: a texture without
+/// periods, so no shifted pose matches as well as the true one.
+fn value_noise(x: f32, y: f32, cell: f32) -> f32 {
+    let hash = |i: i64, j: i64| {
+        let h = (i.wrapping_mul(73_856_093) ^ j.wrapping_mul(19_349_663)) as u64;
+        let h = h.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 40;
+        (h % 2001) as f32 / 1000.0 - 1.0
     };
-    run_reconstruct(&store, &job, &mut |_| {}).unwrap();
+    let (u, v) = (x / cell, y / cell);
+    let (i, j) = (u.floor() as i64, v.floor() as i64);
+    let (fu, fv) = (u - u.floor(), v - v.floor());
+    let top = hash(i, j) * (1.0 - fu) + hash(i + 1, j) * fu;
+    let bottom = hash(i, j + 1) * (1.0 - fu) + hash(i + 1, j + 1) * fu;
+    top * (1.0 - fv) + bottom * fv
+}
+
+fn camera(x: f64, y: f64) -> PinholeCamera {
+    PinholeCamera {
+        fx: 150.0,
+        fy: 150.0,
+        cx: SIZE.0 as f64 / 2.0,
+        cy: SIZE.1 as f64 / 2.0,
+        width: SIZE.0,
+        height: SIZE.1,
+        c2w: [
+            [1.0, 0.0, 0.0, x],
+            [0.0, 1.0, 0.0, y],
+            [0.0, 0.0, 1.0, -1.5],
+            [0.0, 0.0, 0.0, 1.0],
+        ],
+    }
+}
+
+/// A store whose `main` holds the flat wall, and an epoch of the dented wall
+/// seen from three cameras whose priors are `offset` metres off sideways.
+fn store_with_new_epoch(offset: f64, dent: f32) -> (tempfile::TempDir, Store) {
+    let dir = tempfile::tempdir().unwrap();
+    let store = Store::init(dir.path()).unwrap();
+    let asset = store
+        .create_asset("br", AssetKind::Bridge, "Wall", "test")
+        .unwrap();
+    let parent = wall(0.0);
+    let field = write_field(store.objects(), &parent).unwrap();
+    let mesh = write_mesh(store.objects(), &surface(&parent.field, 0.5), MESH_TILE_M).unwrap();
+    let version = TwinVersion {
+        asset_id: asset.id.clone(),
+        field: Some(field.to_ref()),
+        mesh: Some(mesh.0.to_ref()),
+        job: Some(JobSpec {
+            kind: "reconstruct".into(),
+            ..Default::default()
+        }),
+        author: "test".into(),
+        message: "the flat wall".into(),
+        ..Default::default()
+    };
+    store
+        .commit(NewVersion {
+            asset: "br",
+            version,
+            branch: Some("main"),
+            defects: None,
+            actor: "test",
+        })
+        .unwrap();
+    let truth = wall(dent);
+    let mut images = Vec::new();
+    for (k, x) in [2.1, 2.4, 2.7].into_iter().enumerate() {
+        let true_camera = camera(x, 2.4);
+        let png = encode_png(&render_view(&truth, &true_camera).image).unwrap();
+        let blob = store.objects().put(&png).unwrap();
+        let mut prior = true_camera;
+        prior.c2w[0][3] += offset;
+        let record = Image {
+            blob: Some(blob.to_ref()),
+            file_name: format!("frame_{k:03}.png"),
+            intrinsics: Some(Intrinsics {
+                width: SIZE.0 as u32,
+                height: SIZE.1 as u32,
+                fx: 150.0,
+                fy: 150.0,
+                cx: SIZE.0 as f64 / 2.0,
+                cy: SIZE.1 as f64 / 2.0,
+                ..Default::default()
+            }),
+            pose_prior: Some(pose_record(&prior.c2w)),
+            ..Default::default()
+        };
+        images.push(store.objects().put_record(&record).unwrap().to_ref());
+    }
+    let epoch = Epoch {
+        date: DATE.into(),
+        images,
+        ..Default::default()
+    };
+    store.add_epoch("br", &epoch, "test").unwrap();
     (dir, store)
 }
 
 fn update_job(cancel: Option<&AtomicBool>) -> UpdateJob<'_> {
     let mut options = UpdateOptions::default();
-    options.update.refine.stage.iterations = 10;
-    options.update.refine.stage.rays_per_batch = 256;
-    // A coarse twin: look further around its surface.
-    options.evidence.sweep_band_m = 0.8;
+    options.update.refine.stage.iterations = 60;
+    options.update.refine.stage.rays_per_batch = 1024;
+    options.update.band_m = 0.3;
+    options.update.refine.stage.lr_density = 0.1;
+    // The dent spans 40 px: the threshold's window must be wider than it.
+    options.evidence.change.window_radius = 60;
     UpdateJob {
         asset: "br",
-        epoch: DATES[1].1,
+        epoch: DATE,
         views: None,
         options,
         actor: "test",
@@ -80,7 +190,7 @@ fn tree(store: &Store, hex: &str) -> FieldTree {
 
 #[test]
 fn an_update_commits_a_child_that_shares_untouched_bricks_and_replays_to_itself() {
-    let (_dir, store) = reconstructed_store();
+    let (_dir, store) = store_with_new_epoch(0.05, 0.2);
     let parent = store
         .get_ref("br", RefKind::Branch, "main")
         .unwrap()
@@ -100,6 +210,10 @@ fn an_update_commits_a_child_that_shares_untouched_bricks_and_replays_to_itself(
             .unwrap();
         assert_eq!(&png[1..4], b"PNG");
     }
+    eprintln!(
+        "changed {:?}, bricks {} trainable / {} new / {} total, tiles changed {}",
+        r.changed_fraction, r.trainable_bricks, r.new_bricks, r.total_bricks, r.changed_tiles
+    );
     // Only re-fitted bricks may differ from the parent's.
     let parent_field = store.version(&parent).unwrap().field;
     let parent_tree = ObjectId::from_ref(parent_field.as_ref()).unwrap().unwrap();
@@ -107,11 +221,46 @@ fn an_update_commits_a_child_that_shares_untouched_bricks_and_replays_to_itself(
     let new = tree(&store, &r.field_tree);
     let changed = changed_bricks(&old, &new).unwrap();
     assert_eq!(changed.len(), r.new_bricks);
-    assert!(r.new_bricks <= r.trainable_bricks && r.trainable_bricks < r.total_bricks);
-    eprintln!(
-        "changed {:?}, bricks {} trainable / {} new / {} total, tiles changed {}",
-        r.changed_fraction, r.trainable_bricks, r.new_bricks, r.total_bricks, r.changed_tiles
+    assert!(r.new_bricks > 0 && r.new_bricks <= r.trainable_bricks);
+    assert!(
+        r.trainable_bricks <= 4,
+        "{} of {}",
+        r.trainable_bricks,
+        r.total_bricks
     );
+    // The dent covers about 5 % of each image; the masks find it and little else.
+    assert!(
+        r.changed_fraction
+            .iter()
+            .all(|&f| (0.01..0.15).contains(&f)),
+        "{:?}",
+        r.changed_fraction
+    );
+    let metric = |name: &str| r.metrics.iter().find(|m| m.name == name).unwrap().value;
+    eprintln!(
+        "seam gap {:.4} m, normal jump {:.2}°, uncovered {:.3} m²",
+        metric("seam_gap_max"),
+        metric("seam_normal_jump"),
+        metric("seam_uncovered")
+    );
+    assert!(r.changed_tiles > 0 && metric("seam_gap_max") < 0.02);
+    // The fused surface follows the dent: its face is 20 cm further back.
+    let mesh_id = r.mesh_tree.as_ref().unwrap().parse::<ObjectId>().unwrap();
+    let mesh = read_mesh(store.objects(), &mesh_id).unwrap();
+    let mut dent_face: Vec<f32> = mesh
+        .positions
+        .iter()
+        .filter(|p| (2.2..2.6).contains(&p[0]) && (2.2..2.6).contains(&p[1]))
+        .map(|p| p[2])
+        .collect();
+    assert!(!dent_face.is_empty());
+    dent_face.sort_by(f32::total_cmp);
+    let median = dent_face[dent_face.len() / 2];
+    eprintln!(
+        "dent face: median z {median:.3} m over {} vertices (truth 1.7, parent 1.5)",
+        dent_face.len()
+    );
+    assert!((median - 1.7).abs() < 0.05, "dent face at {median} m");
 
     let again = run_update(&store, &update_job(None), &mut |_| {}).unwrap();
     assert!(!again.created);
@@ -120,8 +269,22 @@ fn an_update_commits_a_child_that_shares_untouched_bricks_and_replays_to_itself(
 }
 
 #[test]
+fn a_prior_two_metres_off_is_not_registered_and_nothing_is_stored() {
+    let (_dir, store) = store_with_new_epoch(2.0, 0.2);
+    let head = store.get_ref("br", RefKind::Branch, "main").unwrap();
+    let err = run_update(&store, &update_job(None), &mut |_| {}).unwrap_err();
+    assert!(matches!(err, ComputeError::NotRegistered { .. }), "{err}");
+    let text = format!("{err}: {}", std::error::Error::source(&err).unwrap());
+    assert!(
+        text.contains("frame_0") && text.contains("needed"),
+        "{text}"
+    );
+    assert_eq!(store.get_ref("br", RefKind::Branch, "main").unwrap(), head);
+}
+
+#[test]
 fn a_cancelled_update_stores_nothing_and_a_store_without_twin_is_refused() {
-    let (_dir, store) = reconstructed_store();
+    let (_dir, store) = store_with_new_epoch(0.05, 0.2);
     let head = store.get_ref("br", RefKind::Branch, "main").unwrap();
     let cancel = AtomicBool::new(true);
     let err = run_update(&store, &update_job(Some(&cancel)), &mut |_| {}).unwrap_err();

@@ -45,6 +45,10 @@ pub struct ChangeConfig {
     pub noise_floor: f32,
     /// `None`: the sigmoid map is thresholded as it is.
     pub crf: Option<CrfConfig>,
+    /// The CRF's unary for a pixel the twin covers but the new epoch did not
+    /// match (sparse X̂): 0.5 says nothing, so its label comes from matched
+    /// neighbours of like colour rather than defaulting to "unchanged".
+    pub unmatched_prior: f32,
 }
 
 impl Default for ChangeConfig {
@@ -55,6 +59,7 @@ impl Default for ChangeConfig {
             tau: 0.005,
             noise_floor: 0.01,
             crf: Some(CrfConfig::default()),
+            unmatched_prior: 0.5,
         }
     }
 }
@@ -88,7 +93,17 @@ pub fn detect(
             .collect();
     let probability = change_probability(&deviation, &threshold, cfg.tau);
     let smoothed = match &cfg.crf {
-        Some(c) => dense_crf(&probability, colour, width, height, c),
+        Some(c) => {
+            let unary: Vec<f32> = probability
+                .iter()
+                .zip(x_hat.iter().zip(x_ref))
+                .map(|(&p, (h, r))| match (h, r) {
+                    (None, Some(_)) => cfg.unmatched_prior,
+                    _ => p,
+                })
+                .collect();
+            dense_crf(&unary, colour, width, height, c)
+        }
         None => probability.clone(),
     };
     let mask = smoothed.iter().map(|&p| p > 0.5).collect();

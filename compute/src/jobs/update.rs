@@ -11,7 +11,7 @@ use twinvault_schema::record::MeshTree;
 use twinvault_schema::record::{FieldTree, JobSpec, Metric, Parameter, TwinVersion};
 use twinvault_schema::{Mesh, ObjectId};
 use twinvault_store::bricks::changed_bricks;
-use twinvault_store::tiles::{changed_tiles, write_mesh};
+use twinvault_store::tiles::{changed_tiles, read_mesh, write_mesh};
 use twinvault_store::{NewVersion, RefKind, Store};
 
 use super::epoch::load_epoch;
@@ -19,7 +19,10 @@ use super::reconstruct::{MESH_TILE_M, MetricValue};
 use super::stored::{BRICK_SIZE, read_field, write_field};
 use crate::field::{TrainError, TrainProgress};
 use crate::freq::EnhanceConfig;
+use crate::fusion::{FusionConfig, fuse};
 use crate::inputs::encode_mask_png;
+use crate::localize::{LocalizeConfig, ReferenceView, localize};
+use crate::reconstruct::render_view;
 use crate::reconstruct::{ReconstructOptions, prepare_views, surface};
 use crate::update::{EvidenceConfig, UpdateConfig, UpdateView, gather_evidence, local_update};
 use crate::{CODE_VERSION, ComputeError, Result};
@@ -27,6 +30,8 @@ use crate::{CODE_VERSION, ComputeError, Result};
 /// Everything the update depends on.
 #[derive(Clone, Debug, PartialEq)]
 pub struct UpdateOptions {
+    pub localize: LocalizeConfig,
+    pub fusion: FusionConfig,
     pub enhance: EnhanceConfig,
     pub evidence: EvidenceConfig,
     pub update: UpdateConfig,
@@ -37,6 +42,8 @@ pub struct UpdateOptions {
 impl Default for UpdateOptions {
     fn default() -> Self {
         Self {
+            localize: LocalizeConfig::default(),
+            fusion: FusionConfig::default(),
             enhance: EnhanceConfig::default(),
             evidence: EvidenceConfig::default(),
             update: UpdateConfig {
@@ -113,6 +120,15 @@ pub fn run_update(
     let parent = read_field(store.objects(), &parent_tree)?;
     let epoch = load_epoch(store, job.asset, job.epoch, job.views)?;
     let o = &job.options;
+    if o.update.brick_size != BRICK_SIZE {
+        return Err(ComputeError::invalid(
+            "update.brick_size",
+            format!(
+                "{} voxels, but fields are stored in bricks of {BRICK_SIZE}: trainable bricks must be stored ones",
+                o.update.brick_size
+            ),
+        ));
+    }
     let images: Vec<_> = epoch.image_blobs.iter().map(|id| id.to_ref()).collect();
     if let Some(report) = replay(&parent_version, &head, &epoch.epoch_id, &images, o, job)? {
         return Ok(report);
@@ -121,12 +137,39 @@ pub fn run_update(
     check_cancel(job)?;
 
     let prep = ReconstructOptions {
-        enhance: o.enhance.clone(),
+        enhance: o.enhance,
         saliency_sampling: false,
         stereo_depth: false,
         ..ReconstructOptions::default()
     };
-    let views = prepare_views(&epoch.views, &prep);
+    let mut inputs = epoch.views.clone();
+    let mut registration = Vec::with_capacity(inputs.len());
+    for (i, (view, name)) in inputs.iter_mut().zip(&epoch.file_names).enumerate() {
+        progress(TrainProgress {
+            stage: "localize",
+            iteration: i,
+            iterations: epoch.views.len(),
+            mse: 0.0,
+        });
+        check_cancel(job)?;
+        let twin = |camera: &crate::field::PinholeCamera| {
+            ReferenceView::from_rendered(
+                camera,
+                render_view(&parent, camera),
+                o.evidence.min_opacity,
+            )
+        };
+        let found = localize(&view.image, &view.camera, &twin, &o.localize).map_err(|source| {
+            ComputeError::NotRegistered {
+                epoch: job.epoch.to_string(),
+                image: name.clone(),
+                source,
+            }
+        })?;
+        registration.push((found.inliers, found.reprojection_rms_px));
+        view.camera = found.camera;
+    }
+    let views = prepare_views(&inputs, &prep);
     progress(TrainProgress {
         stage: "evidence",
         iteration: 0,
@@ -150,8 +193,30 @@ pub fn run_update(
             },
         },
     )?;
-    let mesh = surface(&fit.trained.field, o.surface_alpha);
-    check_finite(&mesh, job.epoch)?;
+    let updated = surface(&fit.trained.field, o.surface_alpha);
+    check_finite(&updated, job.epoch)?;
+    let parent_mesh = ObjectId::from_ref(parent_version.mesh.as_ref())?
+        .map(|id| read_mesh(store.objects(), &id))
+        .transpose()?;
+    // Screened Poisson stitches the re-fitted surface into the parent's, so
+    // only the tiles the change touched are rewritten.
+    let (mesh, seam) = match &parent_mesh {
+        Some(old) => {
+            let mut cfg = o.fusion.clone();
+            cfg.poisson.voxel_size = cfg
+                .poisson
+                .voxel_size
+                .max(0.5 * f64::from(fit.trained.field.voxel_size()));
+            let fused = fuse(old, &updated, &fit.trainable_boxes(), &cfg)?;
+            let seam = [
+                fused.seam_gap_max_m,
+                fused.seam_normal_jump_deg,
+                fused.uncovered_m2,
+            ];
+            (fused.mesh, Some(seam))
+        }
+        None => (updated, None),
+    };
     let seconds = start.elapsed().as_secs_f64();
     check_cancel(job)?;
 
@@ -167,10 +232,10 @@ pub fn run_update(
     } else {
         Some(write_mesh(store.objects(), &mesh, MESH_TILE_M)?)
     };
-    let parent_mesh: Option<MeshTree> = ObjectId::from_ref(parent_version.mesh.as_ref())?
+    let parent_tiles: Option<MeshTree> = ObjectId::from_ref(parent_version.mesh.as_ref())?
         .map(|id| store.objects().get_record(&id))
         .transpose()?;
-    let tiles_changed = match (&parent_mesh, &mesh_tree) {
+    let tiles_changed = match (&parent_tiles, &mesh_tree) {
         (Some(a), Some((_, b))) => changed_tiles(a, b).len(),
         (None, Some((_, b))) => b.tiles.len(),
         (Some(a), None) => a.tiles.len(),
@@ -188,14 +253,21 @@ pub fn run_update(
     }
     let mean_changed = changed_fraction.iter().sum::<f64>() / changed_fraction.len().max(1) as f64;
     let matches: usize = evidence.iter().map(|e| e.matches.len()).sum();
+    let inliers: usize = registration.iter().map(|r| r.0).sum();
+    let rms = registration.iter().map(|r| r.1).fold(0.0, f64::max);
     let metrics: Vec<Metric> = [
         ("carved_voxels", fit.carved_voxels as f64, ""),
         ("changed_fraction", mean_changed, ""),
         ("local_iterations", fit.iterations as f64, ""),
         ("local_mse", f64::from(fit.trained.final_mse), ""),
+        ("localize_inliers", inliers as f64, ""),
+        ("localize_max_rms", rms, "px"),
         ("matches", matches as f64, ""),
         ("mesh_tiles_changed", tiles_changed as f64, ""),
         ("new_bricks", new_bricks as f64, ""),
+        ("seam_gap_max", seam.map_or(0.0, |s| s[0]), "m"),
+        ("seam_normal_jump", seam.map_or(0.0, |s| s[1]), "deg"),
+        ("seam_uncovered", seam.map_or(0.0, |s| s[2]), "m2"),
         ("total_bricks", new_tree.bricks.len() as f64, ""),
         ("trainable_bricks", fit.trainable_brick_count() as f64, ""),
         ("views", views.len() as f64, ""),
@@ -357,6 +429,8 @@ fn parameters(o: &UpdateOptions, views: Option<usize>) -> Vec<Parameter> {
         ("brick_size", o.update.brick_size.to_string()),
         ("enhance", format!("{:?}", o.enhance)),
         ("evidence", format!("{:?}", o.evidence)),
+        ("fusion", format!("{:?}", o.fusion)),
+        ("localize", format!("{:?}", o.localize)),
         ("mesh_tile_m", MESH_TILE_M.to_string()),
         ("surface_alpha", o.surface_alpha.to_string()),
         ("update", format!("{:?}", o.update)),

@@ -94,8 +94,9 @@ fn too_few_matches_and_too_large_a_reprojection_error_name_their_figures() {
 }
 
 /// Priors far off in other directions: each either fails or finds the true
-/// pose (a 2 m error along the view axis is still inside the search windows and
-/// converges), never a wrong pose.
+/// pose, never a wrong one. A 2 m error along the view axis is still inside
+/// the search windows and converges, and is then refused as too far from its
+/// prior (`max_correction_m`).
 #[test]
 fn far_priors_fail_or_converge_but_never_mislead() {
     let truth = truth();
@@ -118,7 +119,9 @@ fn far_priors_fail_or_converge_but_never_mislead() {
             Err(e) => assert!(
                 matches!(
                     e,
-                    LocalizeError::TooFewInliers { .. } | LocalizeError::TooFewMatches { .. }
+                    LocalizeError::TooFewInliers { .. }
+                        | LocalizeError::TooFewMatches { .. }
+                        | LocalizeError::PriorTooFar { .. }
                 ),
                 "{e}"
             ),

@@ -151,6 +151,9 @@ pub struct LocalizeConfig {
     pub min_inliers: usize,
     pub min_inlier_ratio: f64,
     pub max_rms_px: f64,
+    /// The largest correction of the prior accepted, metres and degrees.
+    pub max_correction_m: f64,
+    pub max_correction_deg: f64,
     /// The fixed gate of equation 11: `g = sigmoid(bias + slope · (d_f − d_s))`.
     pub gate_bias: f32,
     pub gate_slope: f32,
@@ -183,6 +186,8 @@ impl Default for LocalizeConfig {
             min_inliers: 40,
             min_inlier_ratio: 0.4,
             max_rms_px: 1.5,
+            max_correction_m: 0.75,
+            max_correction_deg: 8.0,
             gate_bias: 1.0,
             gate_slope: 4.0,
             seed: 0,
@@ -225,6 +230,15 @@ pub enum LocalizeError {
     },
     #[error("reprojection RMS {rms_px:.2} px exceeds the limit of {limit_px:.2} px")]
     ReprojectionTooLarge { rms_px: f64, limit_px: f64 },
+    #[error(
+        "the pose found is {moved_m:.2} m and {turned_deg:.1}° from the prior, more than {limit_m} m or {limit_deg}°: not trusted"
+    )]
+    PriorTooFar {
+        moved_m: f64,
+        turned_deg: f64,
+        limit_m: f64,
+        limit_deg: f64,
+    },
     #[error("bad input: {0}")]
     BadInput(String),
 }

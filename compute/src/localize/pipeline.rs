@@ -94,6 +94,21 @@ pub fn localize(
         });
     }
     let pose = Pose::of_camera(&camera);
+    // A GPS/IMU prior is decimetres off: a pose found metres away is an alias
+    // of a repetitive texture or another structure, not this one.
+    let from_prior = Pose::of_camera(prior);
+    let (moved_m, turned_deg) = (
+        (pose.centre() - from_prior.centre()).norm(),
+        pose.angle_to(&from_prior).to_degrees(),
+    );
+    if moved_m > cfg.max_correction_m || turned_deg > cfg.max_correction_deg {
+        return Err(LocalizeError::PriorTooFar {
+            moved_m,
+            turned_deg,
+            limit_m: cfg.max_correction_m,
+            limit_deg: cfg.max_correction_deg,
+        });
+    }
     let model: Vec<Option<f64>> = kept.iter().map(|m| model_distance(m, &view)).collect();
     let distances: Vec<f64> = model.iter().flatten().copied().collect();
     let model_loss = distances.iter().map(|&d| huber(d, cfg.huber_delta_m)).sum();

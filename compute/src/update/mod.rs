@@ -22,7 +22,9 @@ mod tests;
 use std::sync::atomic::AtomicBool;
 
 pub use evidence::{EvidenceConfig, ViewEvidence, gather_evidence};
-pub use window::{WindowRays, brick_voxels, carve_free_space, dilate, touched_bricks};
+pub use window::{
+    WindowMatches, WindowRays, brick_voxels, carve_free_space, dilate, touched_bricks,
+};
 
 use crate::field::{
     RefineConfig, TrainError, TrainProgress, TrainView, TrainedField, refine_region,
@@ -209,7 +211,11 @@ pub fn local_update(
     let matched: Vec<_> = views
         .iter()
         .zip(&windows)
-        .map(|(v, w)| (&v.view.camera, w.as_slice(), v.view.depth_prior.as_slice()))
+        .map(|(v, w)| WindowMatches {
+            camera: &v.view.camera,
+            window: w,
+            matches: &v.view.depth_prior,
+        })
         .collect();
     let carved_voxels = carve_free_space(
         &mut start.field,

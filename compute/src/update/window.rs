@@ -112,6 +112,14 @@ pub fn brick_voxels(dims: [usize; 3], bricks: &[bool], brick: usize) -> Vec<bool
     out
 }
 
+/// One view's window and the new epoch's matches in it: (pixel, distance).
+#[derive(Clone, Copy, Debug)]
+pub struct WindowMatches<'a> {
+    pub camera: &'a PinholeCamera,
+    pub window: &'a [bool],
+    pub matches: &'a [(usize, f32)],
+}
+
 /// Empties the trainable voxels that a new-epoch match looks through: a ray
 /// that meets the surface at distance `t` crosses free space up to
 /// `t − margin`, so what the parent held there is gone (a spall's lost
@@ -119,7 +127,7 @@ pub fn brick_voxels(dims: [usize; 3], bricks: &[bool], brick: usize) -> Vec<bool
 /// many voxels were emptied.
 pub fn carve_free_space(
     field: &mut VoxelField,
-    windows: &[(&PinholeCamera, &[bool], &[(usize, f32)])],
+    windows: &[WindowMatches<'_>],
     trainable: &[bool],
     near: f32,
     margin: f32,
@@ -128,8 +136,9 @@ pub fn carve_free_space(
     let v = field.voxel_size();
     let origin = field.grid.origin.map(|o| o as f32);
     let mut carved = 0;
-    for &(cam, window, matches) in windows {
-        for &(pixel, t) in matches.iter().filter(|(p, _)| window[*p]) {
+    for w in windows {
+        let cam = w.camera;
+        for &(pixel, t) in w.matches.iter().filter(|(p, _)| w.window[*p]) {
             let ray = cam.ray(pixel % cam.width, pixel / cam.width);
             let mut s = near;
             while s < t - margin {
