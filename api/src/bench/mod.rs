@@ -11,6 +11,7 @@ mod retrieval;
 mod segment_cv;
 mod store;
 mod store_write;
+mod update;
 
 use std::path::Path;
 use std::time::Duration;
@@ -45,6 +46,16 @@ pub fn run(cmd: &BenchCommand, out: Output) -> anyhow::Result<()> {
                 .map(|m| reconstruct::Method::parse(m))
                 .collect::<Result<Vec<_>, _>>()?;
             reconstruct::run(*quick, dir.as_deref(), &scenes, views, &methods, out)
+        }
+        BenchCommand::Update { quick, dir, scenes } => {
+            let scenes = scenes
+                .iter()
+                .map(|s| {
+                    s.parse()
+                        .map_err(|e: String| anyhow::anyhow!("--scenes: {e}"))
+                })
+                .collect::<anyhow::Result<Vec<_>>>()?;
+            update::run(*quick, dir.as_deref(), &scenes, out)
         }
         BenchCommand::Diagnose { cases } => diagnose::run(cases.as_deref(), out),
         BenchCommand::Api {

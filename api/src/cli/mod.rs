@@ -311,6 +311,18 @@ pub enum BenchCommand {
         #[arg(long)]
         crash_rounds: Option<usize>,
     },
+    /// Localization, change detection and local updates over epochs 0 → 3 → 6 → 12 (seed Tables 2–3).
+    Update {
+        /// 160×120 images and a quarter of the iterations, for a quick look.
+        #[arg(long)]
+        quick: bool,
+        /// Scratch folder for the synthetic scenes (default: a temporary one).
+        #[arg(long)]
+        dir: Option<PathBuf>,
+        /// Scenes, comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "bridge,tunnel")]
+        scenes: Vec<String>,
+    },
     /// Table 1 of the seed: reconstruction quality at 2, 3 and 5 views, with ablations.
     Reconstruct {
         /// 160×120 images and a quarter of the iterations, for a quick look.

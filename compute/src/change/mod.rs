@@ -91,6 +91,41 @@ pub fn detect(
             .into_iter()
             .map(|t| t.map(|t| t.max(cfg.noise_floor)))
             .collect();
+    smooth_and_binarise(
+        deviation, threshold, x_hat, x_ref, colour, width, height, cfg,
+    )
+}
+
+/// [`detect`] with one threshold everywhere instead of equation 16's: the
+/// fixed-threshold baseline the seed compares against.
+pub fn detect_fixed(
+    x_hat: &[Option<[f32; 3]>],
+    x_ref: &[Option<[f32; 3]>],
+    colour: &[[f32; 3]],
+    width: usize,
+    height: usize,
+    threshold_m: f32,
+    cfg: &ChangeConfig,
+) -> ChangeMap {
+    let deviation = deviation_map(x_hat, x_ref);
+    let threshold = deviation.iter().map(|d| d.map(|_| threshold_m)).collect();
+    smooth_and_binarise(
+        deviation, threshold, x_hat, x_ref, colour, width, height, cfg,
+    )
+}
+
+/// Equation 17, the CRF and the binary mask, after a threshold is chosen.
+#[allow(clippy::too_many_arguments)]
+fn smooth_and_binarise(
+    deviation: Vec<Option<f32>>,
+    threshold: Vec<Option<f32>>,
+    x_hat: &[Option<[f32; 3]>],
+    x_ref: &[Option<[f32; 3]>],
+    colour: &[[f32; 3]],
+    width: usize,
+    height: usize,
+    cfg: &ChangeConfig,
+) -> ChangeMap {
     let probability = change_probability(&deviation, &threshold, cfg.tau);
     let smoothed = match &cfg.crf {
         Some(c) => {

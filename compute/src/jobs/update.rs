@@ -14,7 +14,7 @@ use twinvault_store::bricks::changed_bricks;
 use twinvault_store::tiles::{changed_tiles, read_mesh, write_mesh};
 use twinvault_store::{NewVersion, RefKind, Store};
 
-use super::epoch::load_epoch;
+use super::epoch::{EpochViews, load_epoch};
 use super::reconstruct::{MESH_TILE_M, MetricValue};
 use super::stored::{BRICK_SIZE, read_field, write_field};
 use crate::field::{TrainError, TrainProgress};
@@ -130,7 +130,7 @@ pub fn run_update(
         ));
     }
     let images: Vec<_> = epoch.image_blobs.iter().map(|id| id.to_ref()).collect();
-    if let Some(report) = replay(&parent_version, &head, &epoch.epoch_id, &images, o, job)? {
+    if let Some(report) = replay(&parent_version, &head, &epoch, &images, o, job)? {
         return Ok(report);
     }
     let start = Instant::now();
@@ -348,7 +348,7 @@ pub fn run_update(
 fn replay(
     head_version: &TwinVersion,
     head: &ObjectId,
-    epoch: &ObjectId,
+    epoch: &EpochViews,
     images: &[twinvault_schema::record::ObjectRef],
     o: &UpdateOptions,
     job: &UpdateJob<'_>,
@@ -357,7 +357,7 @@ fn replay(
         return Ok(None);
     };
     let same = spec.kind == "update"
-        && head_version.epoch == Some(epoch.to_ref())
+        && head_version.epoch == Some(epoch.epoch_id.to_ref())
         && spec.parameters == parameters(o, job.views)
         && spec.inputs.get(2..) == Some(images);
     if !same {
@@ -381,7 +381,7 @@ fn replay(
         created: false,
         field_tree: hex(&head_version.field)?.unwrap_or_default(),
         mesh_tree: hex(&head_version.mesh)?,
-        images: Vec::new(),
+        images: epoch.file_names.clone(),
         changed_fraction: Vec::new(),
         trainable_bricks: metric("trainable_bricks"),
         total_bricks: metric("total_bricks"),

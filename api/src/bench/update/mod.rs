@@ -1,0 +1,276 @@
+//! `twinvault bench update`: the seed's §3.2–3.3 figures on synthetic scenes
+//! over epochs 0 → 3 → 6 → 12. Localization per branch (Table 2, Figure 5),
+//! change masks per κ and for a fixed threshold (Figure 6), the twin followed
+//! epoch to epoch by local updates, and Table 3: local updates of 5, 15 and
+//! 30 % of each image against a full retrain on the same epoch.
+
+mod change;
+mod data;
+mod localization;
+mod table3;
+
+use std::path::Path;
+use std::time::Instant;
+
+use serde::Serialize;
+use twinvault_compute::localize::Branch;
+use twinvault_compute::reconstruct::{InputView, ReconstructOptions, prepare_views, reconstruct};
+use twinvault_compute::update::{
+    EvidenceConfig, UpdateConfig, UpdateView, gather_evidence, local_update,
+};
+use twinvault_ingest::synth::Scene;
+
+use crate::output::Output;
+use change::{ChangeRow, sweep};
+use data::{EpochData, synthesise};
+use localization::{LocalizationRow, localize_epoch};
+use table3::{Table3Row, table3};
+
+/// One epoch's local update in the chain 0 → 3 → 6 → 12.
+#[derive(Debug, Serialize)]
+pub struct ChainRow {
+    pub month: u32,
+    pub changed_fraction: f64,
+    pub trainable_bricks: usize,
+    pub total_bricks: usize,
+    pub new_bytes_ratio: f64,
+    pub seconds: f64,
+}
+
+#[derive(Debug, Serialize)]
+pub struct SceneReport {
+    pub scene: &'static str,
+    pub image_size: [usize; 2],
+    pub parent_seconds: f64,
+    pub localization: Vec<LocalizationRow>,
+    pub change: Vec<ChangeRow>,
+    pub chain: Vec<ChainRow>,
+    pub table3: Vec<Table3Row>,
+}
+
+/// The reconstruction every scene starts from (and the full retrain it is
+/// compared with): the defaults, a quarter of the iterations with `quick`.
+pub(crate) fn twin_options(roi: [[f64; 3]; 2], quick: bool) -> ReconstructOptions {
+    let mut o = ReconstructOptions::default();
+    o.train.bounds = roi;
+    if quick {
+        o.train.coarse.iterations /= 4;
+        o.train.fine.iterations /= 4;
+    }
+    o
+}
+
+/// The local fit's options at the same scale.
+pub(crate) fn update_options(quick: bool) -> UpdateConfig {
+    let mut u = UpdateConfig::default();
+    if quick {
+        u.refine.stage.iterations /= 4;
+    }
+    u
+}
+
+pub fn run(quick: bool, dir: Option<&Path>, scenes: &[Scene], out: Output) -> anyhow::Result<()> {
+    let tmp = tempfile::tempdir()?;
+    let root = dir.unwrap_or(tmp.path());
+    let (w, h) = if quick { (160, 120) } else { (320, 240) };
+    let mut reports = Vec::new();
+    for &scene in scenes {
+        eprintln!(
+            "bench update: {} at {w}x{h}: synthesising 4 epochs",
+            scene.name()
+        );
+        let (epochs, roi) = synthesise(scene, &root.join(scene.name()), w as u32, h as u32)?;
+        let report = measure_scene(scene.name(), &epochs, roi, quick, [w, h])?;
+        if !out.json {
+            print_scene(&report);
+        }
+        reports.push(report);
+    }
+    if out.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({
+                "scenes": reports,
+                "peer": "not available: the OpenCV ORB + solvePnPRansac peer is not built yet",
+                "goals": {
+                    "fused_mae_mm_12_months": "<= 30",
+                    "recall_5cm": ">= 0.85",
+                    "change_f1_kappa_2_5": ">= 0.88, adaptive above fixed",
+                    "table3_5pct": "time <= 6.5 % of full, dPSNR >= -0.3 dB, new bytes <= 8 %",
+                    "localize_seconds_per_image": "<= 0.6",
+                }
+            }))?
+        );
+    }
+    Ok(())
+}
+
+fn measure_scene(
+    name: &'static str,
+    epochs: &[EpochData],
+    roi: [[f64; 3]; 2],
+    quick: bool,
+    size: [usize; 2],
+) -> anyhow::Result<SceneReport> {
+    let progress = |p: twinvault_compute::field::TrainProgress| {
+        if p.iteration % 200 == 1 || p.iteration == p.iterations {
+            eprintln!(
+                "  {} {}/{} mse {:.5}",
+                p.stage, p.iteration, p.iterations, p.mse
+            );
+        }
+    };
+    eprintln!("bench update: {name}: reconstructing epoch 0");
+    let start = Instant::now();
+    let parent = reconstruct(&epochs[0].views, &twin_options(roi, quick), None, &mut {
+        progress
+    })?
+    .trained;
+    let parent_seconds = start.elapsed().as_secs_f64();
+    let mut localization = Vec::new();
+    let mut change = Vec::new();
+    let mut chain = Vec::new();
+    let mut twin = parent.clone();
+    let evidence_cfg = EvidenceConfig::default();
+    for epoch in &epochs[1..] {
+        eprintln!(
+            "bench update: {name}: epoch month {}: localizing",
+            epoch.month
+        );
+        let mut fused_cameras = Vec::new();
+        for branch in [Branch::Spatial, Branch::Frequency, Branch::Fused] {
+            let (row, cams) = localize_epoch(&parent, epoch, branch);
+            if branch == Branch::Fused {
+                fused_cameras = cams;
+            }
+            localization.push(row);
+        }
+        // Change and update against the twin as followed so far, at the poses found.
+        let inputs: Vec<InputView> = epoch
+            .views
+            .iter()
+            .zip(&fused_cameras)
+            .zip(&epoch.priors)
+            .map(|((v, found), prior)| InputView {
+                camera: found.unwrap_or(*prior),
+                image: v.image.clone(),
+            })
+            .collect();
+        let views = prepare_views(&inputs, &evidence_only());
+        eprintln!(
+            "bench update: {name}: epoch month {}: change and local update",
+            epoch.month
+        );
+        let evidence = gather_evidence(&twin, &views, &evidence_cfg);
+        change.extend(sweep(
+            epoch.month,
+            &views,
+            &evidence,
+            &epoch.geometric_change,
+            &evidence_cfg.change,
+        ));
+        let update_views: Vec<UpdateView> = views
+            .iter()
+            .zip(&evidence)
+            .map(|(v, e)| UpdateView::from_evidence(v, e, evidence_cfg.min_opacity))
+            .collect();
+        let start = Instant::now();
+        let fit = local_update(&twin, &update_views, &update_options(quick), None, &mut {
+            progress
+        })?;
+        let seconds = start.elapsed().as_secs_f64();
+        let flagged: usize = evidence
+            .iter()
+            .map(|e| e.change.mask.iter().filter(|m| **m).count())
+            .sum();
+        let pixels: usize = evidence.iter().map(|e| e.change.mask.len()).sum();
+        chain.push(ChainRow {
+            month: epoch.month,
+            changed_fraction: flagged as f64 / pixels.max(1) as f64,
+            trainable_bricks: fit.trainable_brick_count(),
+            total_bricks: fit.trainable_bricks.len(),
+            new_bytes_ratio: table3::new_bytes(&twin, &fit.trained).ratio(),
+            seconds,
+        });
+        twin = fit.trained;
+    }
+    let last = epochs.last().expect("four epochs");
+    eprintln!("bench update: {name}: Table 3 on month {}", last.month);
+    let table3 = table3(&parent, last, roi, quick)?;
+    Ok(SceneReport {
+        scene: name,
+        image_size: size,
+        parent_seconds,
+        localization,
+        change,
+        chain,
+        table3,
+    })
+}
+
+/// Views prepared for matching only: enhanced luminance, no stereo, no saliency.
+pub(crate) fn evidence_only() -> ReconstructOptions {
+    ReconstructOptions {
+        saliency_sampling: false,
+        stereo_depth: false,
+        ..ReconstructOptions::default()
+    }
+}
+
+fn print_scene(r: &SceneReport) {
+    println!(
+        "{} ({}x{}): parent twin in {:.0} s",
+        r.scene, r.image_size[0], r.image_size[1], r.parent_seconds
+    );
+    println!(
+        "  localization (goal: fused MAE <= 30 mm at 12 months, recall@5cm >= 0.85, <= 0.6 s/image)"
+    );
+    for l in &r.localization {
+        println!(
+            "    {:>2} months {:<9} registered {}/{}  MAE {:>8.1} mm  recall@5cm {:.3}  {:.2} s/image",
+            l.span_months,
+            l.branch,
+            l.registered,
+            l.images,
+            l.mae_mm,
+            l.recall_5cm,
+            l.seconds_per_image
+        );
+    }
+    println!(
+        "  change masks against geometric ground truth (goal: F1 >= 0.88 at kappa 2.5, above fixed)"
+    );
+    for c in &r.change {
+        println!(
+            "    {:>2} months {:<12} F1 {:.3}  IoU {:.3}  flagged {:.4}  true {:.4}",
+            c.span_months, c.threshold, c.f1, c.iou, c.flagged_fraction, c.true_fraction
+        );
+    }
+    println!("  twin followed by local updates");
+    for c in &r.chain {
+        println!(
+            "    month {:>2}: changed {:.4}, {} of {} bricks re-fitted, new bytes {:.3} of the field, {:.1} s",
+            c.month,
+            c.changed_fraction,
+            c.trainable_bricks,
+            c.total_bricks,
+            c.new_bytes_ratio,
+            c.seconds
+        );
+    }
+    println!("  Table 3 (goal at 5 %: time <= 6.5 % of full, dPSNR >= -0.3 dB, new bytes <= 8 %)");
+    for t in &r.table3 {
+        println!(
+            "    {:>4.0} %: {} iterations, {:.1} s ({:.3} of full), peak {:.0} MB, PSNR {:.2} dB vs full {:.2} (d {:+.2}), new bytes {:.3}",
+            100.0 * t.ratio,
+            t.iterations,
+            t.seconds,
+            t.time_ratio,
+            t.peak_mb,
+            t.psnr_db,
+            t.full_psnr_db,
+            t.delta_psnr_db,
+            t.new_bytes_ratio
+        );
+    }
+}
