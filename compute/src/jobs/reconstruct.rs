@@ -54,6 +54,16 @@ pub struct MetricValue {
     pub unit: String,
 }
 
+impl From<&Metric> for MetricValue {
+    fn from(m: &Metric) -> Self {
+        Self {
+            name: m.name.clone(),
+            value: m.value,
+            unit: m.unit.clone(),
+        }
+    }
+}
+
 /// What the job did.
 #[derive(Clone, Debug, Serialize)]
 pub struct JobReport {
@@ -90,7 +100,7 @@ pub fn run_reconstruct(
     let mut options = job.options.clone();
     options.train.bounds = bounds;
     let start = Instant::now();
-    check_cancel(job)?;
+    check_cancel(job.cancel)?;
     let recon =
         reconstruct(&epoch.views, &options, job.cancel, progress).map_err(
             |source| match source {
@@ -106,7 +116,7 @@ pub fn run_reconstruct(
     let psnr_db = training_psnr(&recon.trained, &epoch.views);
     let seconds = start.elapsed().as_secs_f64();
     // The last point where stopping leaves nothing behind.
-    check_cancel(job)?;
+    check_cancel(job.cancel)?;
 
     let t = &recon.trained;
     let mesh = &recon.mesh;
@@ -196,20 +206,14 @@ pub fn run_reconstruct(
         images: epoch.file_names,
         bounds,
         voxels: t.field.dims(),
-        metrics: metrics
-            .into_iter()
-            .map(|m| MetricValue {
-                name: m.name,
-                value: m.value,
-                unit: m.unit,
-            })
-            .collect(),
+        metrics: metrics.iter().map(MetricValue::from).collect(),
         seconds,
     })
 }
 
-fn check_cancel(job: &ReconstructJob<'_>) -> Result<()> {
-    match job.cancel {
+/// `Cancelled` once another thread has set `cancel`.
+pub(crate) fn check_cancel(cancel: Option<&AtomicBool>) -> Result<()> {
+    match cancel {
         Some(c) if c.load(Ordering::Relaxed) => Err(ComputeError::Cancelled),
         _ => Ok(()),
     }

@@ -3,7 +3,7 @@
 //! surface → one new version whose field and mesh trees share every untouched
 //! brick and tile with the parent. Same inputs and options, same version hash.
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use serde::Serialize;
@@ -15,7 +15,7 @@ use twinvault_store::tiles::{changed_tiles, read_mesh, write_mesh};
 use twinvault_store::{NewVersion, RefKind, Store};
 
 use super::epoch::{EpochViews, load_epoch};
-use super::reconstruct::{MESH_TILE_M, MetricValue};
+use super::reconstruct::{MESH_TILE_M, MetricValue, check_cancel};
 use super::stored::{BRICK_SIZE, read_field, write_field};
 use crate::field::{TrainError, TrainProgress};
 use crate::freq::EnhanceConfig;
@@ -134,7 +134,7 @@ pub fn run_update(
         return Ok(report);
     }
     let start = Instant::now();
-    check_cancel(job)?;
+    check_cancel(job.cancel)?;
 
     let prep = ReconstructOptions {
         enhance: o.enhance,
@@ -151,7 +151,7 @@ pub fn run_update(
             iterations: epoch.views.len(),
             mse: 0.0,
         });
-        check_cancel(job)?;
+        check_cancel(job.cancel)?;
         let twin = |camera: &crate::field::PinholeCamera| {
             ReferenceView::from_rendered(
                 camera,
@@ -177,7 +177,7 @@ pub fn run_update(
         mse: 0.0,
     });
     let evidence = gather_evidence(&parent, &views, &o.evidence);
-    check_cancel(job)?;
+    check_cancel(job.cancel)?;
     let update_views: Vec<UpdateView> = views
         .iter()
         .zip(&evidence)
@@ -218,7 +218,7 @@ pub fn run_update(
         None => (updated, None),
     };
     let seconds = start.elapsed().as_secs_f64();
-    check_cancel(job)?;
+    check_cancel(job.cancel)?;
 
     let field_tree = write_field(store.objects(), &fit.trained)?;
     let (old_tree, new_tree): (FieldTree, FieldTree) = (
@@ -330,14 +330,7 @@ pub fn run_update(
         total_bricks: new_tree.bricks.len(),
         new_bricks,
         changed_tiles: tiles_changed,
-        metrics: metrics
-            .into_iter()
-            .map(|m| MetricValue {
-                name: m.name,
-                value: m.value,
-                unit: m.unit,
-            })
-            .collect(),
+        metrics: metrics.iter().map(MetricValue::from).collect(),
         seconds,
     })
 }
@@ -387,24 +380,9 @@ fn replay(
         total_bricks: metric("total_bricks"),
         new_bricks: metric("new_bricks"),
         changed_tiles: metric("mesh_tiles_changed"),
-        metrics: head_version
-            .metrics
-            .iter()
-            .map(|m| MetricValue {
-                name: m.name.clone(),
-                value: m.value,
-                unit: m.unit.clone(),
-            })
-            .collect(),
+        metrics: head_version.metrics.iter().map(MetricValue::from).collect(),
         seconds: 0.0,
     }))
-}
-
-fn check_cancel(job: &UpdateJob<'_>) -> Result<()> {
-    match job.cancel {
-        Some(c) if c.load(Ordering::Relaxed) => Err(ComputeError::Cancelled),
-        _ => Ok(()),
-    }
 }
 
 fn check_finite(mesh: &Mesh, epoch: &str) -> Result<()> {

@@ -1,6 +1,7 @@
 //! The seed's Table 3 shape: local updates confined to 5, 15 and 30 % of each
 //! image of one epoch, against a full retrain on the same epoch: iterations,
-//! wall time, peak memory, PSNR on the epoch's views and bytes of new bricks.
+//! wall time, peak memory, PSNR on the epoch's held-out views and bytes of new
+//! bricks.
 
 use std::time::Instant;
 
@@ -26,6 +27,7 @@ pub struct Table3Row {
     pub seconds: f64,
     pub time_ratio: f64,
     pub peak_mb: f64,
+    /// On the epoch's held-out frames (every third).
     pub psnr_db: f64,
     pub full_psnr_db: f64,
     pub delta_psnr_db: f64,
@@ -148,14 +150,23 @@ pub fn table3(
     quick: bool,
 ) -> anyhow::Result<Vec<Table3Row>> {
     let options = twin_options(roi, quick);
+    // Every third frame is held out: both fits are scored on views neither saw.
+    let pick = |held: bool| -> Vec<InputView> {
+        let views = epoch.views.iter().enumerate();
+        views
+            .filter(|(i, _)| (i % 3 == 2) == held)
+            .map(|(_, v)| v.clone())
+            .collect()
+    };
+    let (held_out, train) = (pick(true), pick(false));
     reset_peak();
     let start = Instant::now();
-    let full = reconstruct(&epoch.views, &options, None, &mut |_| {})?.trained;
+    let full = reconstruct(&train, &options, None, &mut |_| {})?.trained;
     let full_seconds = start.elapsed().as_secs_f64();
     let full_peak_mb = peak_mb();
     let full_iterations = options.train.coarse.iterations + options.train.fine.iterations;
-    let (full_psnr_db, full_matched_db) = mean_psnr(&full, &epoch.views);
-    let views = prepare_views(&epoch.views, &evidence_only());
+    let (full_psnr_db, full_matched_db) = mean_psnr(&full, &held_out);
+    let views = prepare_views(&train, &evidence_only());
     let cfg = EvidenceConfig::default();
     let evidence = gather_evidence(parent, &views, &cfg);
     let mut rows = Vec::new();
@@ -177,7 +188,7 @@ pub fn table3(
         let fit = local_update(parent, &update_views, &update, None, &mut |_| {})?;
         let seconds = start.elapsed().as_secs_f64();
         let peak = peak_mb();
-        let (psnr_db, matched_db) = mean_psnr(&fit.trained, &epoch.views);
+        let (psnr_db, matched_db) = mean_psnr(&fit.trained, &held_out);
         let bytes = new_bytes(parent, &fit.trained);
         rows.push(Table3Row {
             ratio,
