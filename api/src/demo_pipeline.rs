@@ -217,6 +217,7 @@ pub fn run_pipeline(
             epoch: date,
             ground_truth: Some(&gt),
             backend: &backend,
+            segmenter: twinvault_diagnose::segment::Backend::Classical,
             out: &reports,
             actor: ACTOR,
         };

@@ -453,6 +453,9 @@ pub struct DiagnoseArgs {
     /// reads TWINVAULT_CHAT_URL, _MODEL, _TIMEOUT_S, _API_KEY).
     #[arg(long)]
     pub report_backend: Option<String>,
+    /// classical | onnx: the segmentation backend the masks come from.
+    #[arg(long, default_value = "classical")]
+    pub segmenter: String,
     /// Folder for diagnosis-DATE.md and diagnosis-DATE.html (created).
     #[arg(long)]
     pub out: PathBuf,

@@ -38,11 +38,18 @@ pub(crate) fn diagnose(
     out: Output,
 ) -> anyhow::Result<()> {
     let backend = report_backend(args.report_backend.as_deref())?;
+    let segmenter: Backend = args.segmenter.parse().map_err(|_| {
+        anyhow::anyhow!(
+            "--segmenter: {:?} is not a segmenter (expected classical or onnx)",
+            args.segmenter
+        )
+    })?;
     let req = DiagnoseRequest {
         asset: &args.asset,
         epoch: &args.epoch,
         ground_truth: args.ground_truth.as_deref(),
         backend: &backend,
+        segmenter,
         out: &args.out,
         actor,
     };

@@ -1,5 +1,6 @@
 //! `twinvault diagnose --asset A --epoch D`: the diagnosis chain over the store.
-//! An epoch's images are segmented (classical backend), each mask measured in
+//! An epoch's images are segmented (the backend `--segmenter` names, classical
+//! by default), each mask measured in
 //! 3-D with the pixel→world map, the defects associated with the asset's
 //! tracks, rated and reported (BM25 retrieval over the knowledge base, verifier
 //! on); the epoch's DefectSet, each defect's report inside its measurement, is
@@ -28,9 +29,15 @@ pub use frames::{EpochFrame, load_frames, scene_components};
 /// Pixels of context around a defect in the crop a chat model is sent.
 const CHAT_CROP_MARGIN: usize = 24;
 
-/// What the segmentation says of its backends (the job runs the classical one).
-pub const SEGMENTATION_NOTE: &str = "classical backend (ridge filter + hysteresis, depth cues); \
-     the onnx crack model runs in `twinvault segment --backend onnx`";
+/// What the report says of the segmentation `backend` ran.
+pub fn segmentation_note(backend: Backend) -> &'static str {
+    match backend {
+        Backend::Classical => "classical backend (ridge filter + hysteresis, depth cues)",
+        Backend::Onnx => {
+            "onnx backend (crack U-Net of diagnose/models/crack on ONNX Runtime; spalls from depth cues)"
+        }
+    }
+}
 
 /// One diagnosis run.
 #[derive(Debug, Clone, Copy)]
@@ -40,6 +47,8 @@ pub struct DiagnoseRequest<'a> {
     /// The synth epoch folder whose `gt/depth` gives pixel→world coordinates.
     pub ground_truth: Option<&'a Path>,
     pub backend: &'a ReportBackend,
+    /// The segmentation backend the masks come from.
+    pub segmenter: Backend,
     /// Where `diagnosis-DATE.md` and `.html` go.
     pub out: &'a Path,
     pub actor: &'a str,
@@ -67,6 +76,8 @@ pub struct DiagnosedDefect {
 pub struct DiagnoseReport {
     pub asset: String,
     pub epoch: String,
+    /// The segmentation backend, as `--segmenter` names it.
+    pub segmenter: &'static str,
     pub segmentation: &'static str,
     pub report_backend: &'static str,
     pub frames: usize,
@@ -87,11 +98,14 @@ pub type Progress<'a> = &'a mut dyn FnMut(&str, usize, usize);
 /// Segments and measures every frame: the on-component measurements with the
 /// frame they came from, and how many lay on no component.
 fn measure_frames(
+    backend: Backend,
     frames: &[EpochFrame],
     components: &[twinvault_diagnose::quantify::NamedBox],
     progress: Progress<'_>,
 ) -> anyhow::Result<(Vec<(DefectMeasurement, usize)>, usize)> {
-    let seg = segmenter(Backend::Classical)?;
+    // The error already names what is missing (the runtime library or the model file).
+    let seg =
+        segmenter(backend).map_err(|e| anyhow::anyhow!("--segmenter {}: {e}", backend.name()))?;
     let (mut measured, mut off) = (Vec::new(), 0);
     for (i, f) in frames.iter().enumerate() {
         progress("segmenting and measuring", i, frames.len());
@@ -141,7 +155,7 @@ pub fn diagnose_epoch(
     progress("loading the epoch", 0, 1);
     let frames = load_frames(store, req.asset, req.epoch, req.ground_truth)?;
     let components = scene_components(req.ground_truth)?;
-    let (measured, off_components) = measure_frames(&frames, &components, progress)?;
+    let (measured, off_components) = measure_frames(req.segmenter, &frames, &components, progress)?;
     let observations: Vec<Observation> = measured.iter().map(|(m, _)| m.into()).collect();
     let (merged, into) = merge_views(&observations);
     let assigned = association::associate(&store.tracks(req.asset)?, &merged, req.epoch)?;
@@ -192,7 +206,8 @@ pub fn diagnose_epoch(
     Ok(DiagnoseReport {
         asset: req.asset.to_string(),
         epoch: req.epoch.to_string(),
-        segmentation: SEGMENTATION_NOTE,
+        segmenter: req.segmenter.name(),
+        segmentation: segmentation_note(req.segmenter),
         report_backend: match req.backend {
             ReportBackend::Grounded => "grounded",
             ReportBackend::Chat(_) => "chat",
@@ -225,9 +240,10 @@ fn write_reports(
     std::fs::create_dir_all(req.out)
         .map_err(|e| anyhow::anyhow!("--out {}: {e}", req.out.display()))?;
     let heading = format!(
-        "# Defect diagnosis: {} at {}\n\nSegmentation: {SEGMENTATION_NOTE}. {} defects.\n",
+        "# Defect diagnosis: {} at {}\n\nSegmentation: {}. {} defects.\n",
         req.asset,
         req.epoch,
+        segmentation_note(req.segmenter),
         reports.len()
     );
     let md = to_markdown(reports).replacen("# Defect diagnosis\n", &heading, 1);

@@ -176,7 +176,7 @@ pub fn commit(
             kind: "diagnose".into(),
             inputs: vec![epoch_id.to_ref()],
             parameters: vec![
-                param("segmentation", "classical"),
+                param("segmentation", req.segmenter.name()),
                 param("coordinates", "synthetic ground truth"),
                 param("retriever", "bm25"),
                 param("report_backend", backend),

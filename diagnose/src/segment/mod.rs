@@ -60,6 +60,16 @@ pub enum Backend {
     Onnx,
 }
 
+impl Backend {
+    /// The name `--backend` and `--segmenter` spell it with.
+    pub fn name(self) -> &'static str {
+        match self {
+            Backend::Classical => "classical",
+            Backend::Onnx => "onnx",
+        }
+    }
+}
+
 impl std::str::FromStr for Backend {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self> {
