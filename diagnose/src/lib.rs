@@ -31,6 +31,7 @@ pub mod rate;
 pub mod report;
 pub mod retrieve;
 pub mod segment;
+pub mod synthetic;
 pub mod track;
 
 pub use error::{Error, Result};

@@ -7,10 +7,14 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use twinvault_diagnose::DefectClass;
-use twinvault_diagnose::quantify::{NamedBox, PinholeCamera, WorldMap};
+use twinvault_diagnose::quantify::{Frame, NamedBox, PinholeCamera, WorldMap};
+use twinvault_diagnose::synthetic::{ScoredEpoch, TruthDefect, TruthFrame, detect_truth};
 use twinvault_ingest::synth::{DefectsFile, Scene, SynthConfig, write_scene};
 
 pub const MONTHS: [u32; 4] = [0, 3, 6, 12];
+
+/// Route views per epoch; the close-ups follow them.
+pub const VIEWS: usize = 5;
 
 /// The scene folder (kept for the test binary's life).
 pub fn scene() -> &'static Path {
@@ -20,7 +24,7 @@ pub fn scene() -> &'static Path {
         let config = SynthConfig {
             scene: Scene::Bridge,
             seed: 3,
-            views: 5,
+            views: VIEWS,
             // One close-up per defect site: the spall, then cracks 1, 2, 3.
             closeups: 4,
             epochs: MONTHS.to_vec(),
@@ -91,6 +95,48 @@ pub fn class_of(c: twinvault_ingest::synth::DefectClass) -> DefectClass {
         twinvault_ingest::synth::DefectClass::Crack => DefectClass::Crack,
         twinvault_ingest::synth::DefectClass::Spalling => DefectClass::Spalling,
         twinvault_ingest::synth::DefectClass::ExposedRebar => DefectClass::ExposedRebar,
+    }
+}
+
+/// `month`'s ground truth as the scorer takes it.
+pub fn truth_defects(month: u32) -> Vec<TruthDefect> {
+    truth(month)
+        .defects
+        .iter()
+        .map(|d| TruthDefect {
+            id: d.id,
+            class: class_of(d.class),
+            component: d.component.clone(),
+            length_mm: d.length_mm,
+            max_width_mm: d.max_width_mm,
+            mean_width_mm: d.mean_width_mm,
+            depth_mm: d.depth_mm,
+        })
+        .collect()
+}
+
+/// `month` with every frame's ground-truth instances measured as masks.
+pub fn truth_epoch(month: u32) -> ScoredEpoch {
+    let truth = truth_defects(month);
+    let boxes = bridge_components();
+    let mut detections = Vec::new();
+    for (i, f) in frames(month).iter().enumerate() {
+        let frame = Frame {
+            camera: &f.camera,
+            map: &f.map,
+            image: Some(&f.image),
+        };
+        let tf = TruthFrame {
+            frame,
+            instances: &f.instances,
+            closeup: i >= VIEWS,
+        };
+        detections.extend(detect_truth(tf, &truth, boxes.as_slice()));
+    }
+    ScoredEpoch {
+        months: f64::from(month),
+        truth,
+        detections,
     }
 }
 

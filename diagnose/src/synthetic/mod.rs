@@ -1,0 +1,154 @@
+//! Scoring the chain against a synthetic scene's ground truth: each detection is
+//! tied to the ground-truth instance most of its pixels lie on, then its best
+//! view is measured against the defect's true size ([`errors`]) and the tracks
+//! over the epochs are checked defect by defect ([`tracks`]). Shared by the
+//! synthetic-scene tests and `twinvault bench diagnose`.
+
+pub mod errors;
+pub mod tracks;
+
+use crate::DefectClass;
+use crate::quantify::{ComponentLookup, DefectMeasurement, Frame, quantify_instances};
+use crate::raster::{components, to_bool};
+use crate::segment::ClassMasks;
+
+pub use errors::{MeasurementErrors, best_views, measurement_errors};
+pub use tracks::{TrackOutcome, TrackScore, expected_state, track_score};
+
+/// One ground-truth defect at one epoch (a `gt/defects.json` record).
+#[derive(Clone, Debug, PartialEq)]
+pub struct TruthDefect {
+    /// The value of its pixels in the instance maps, the same in every epoch.
+    pub id: u16,
+    pub class: DefectClass,
+    pub component: String,
+    pub length_mm: f64,
+    pub max_width_mm: f64,
+    pub mean_width_mm: f64,
+    pub depth_mm: f64,
+}
+
+/// One defect measured in one frame, with the ground-truth instance under it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Detection {
+    /// The instance most of its pixels lie on; 0 when most lie on none.
+    pub truth_id: u16,
+    /// Whether the frame is a close-up aimed at a defect site.
+    pub closeup: bool,
+    pub measurement: DefectMeasurement,
+}
+
+/// One epoch: its time, its ground truth and every frame's detections.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ScoredEpoch {
+    pub months: f64,
+    pub truth: Vec<TruthDefect>,
+    pub detections: Vec<Detection>,
+}
+
+/// One frame as scored: where it is measured and its ground-truth instance map.
+#[derive(Clone, Copy, Debug)]
+pub struct TruthFrame<'a> {
+    pub frame: Frame<'a>,
+    /// Instance id per pixel, rows first, 0 = no defect.
+    pub instances: &'a [u32],
+    pub closeup: bool,
+}
+
+/// The ground-truth instances measured as masks: what quantification alone
+/// achieves, with segmentation perfect. An exposed bar's pixels count towards
+/// the spall on its component.
+pub fn detect_truth<C: ComponentLookup + ?Sized>(
+    f: TruthFrame<'_>,
+    truth: &[TruthDefect],
+    components_of: &C,
+) -> Vec<Detection> {
+    let class = |id: u32| {
+        truth
+            .iter()
+            .find(|d| u32::from(d.id) == id)
+            .map(|d| d.class)
+    };
+    let parent = |id: u32| parent_spall(truth, id);
+    quantify_instances(f.instances, &class, &parent, f.frame, components_of)
+        .into_iter()
+        .map(|m| Detection {
+            truth_id: m.instance as u16,
+            closeup: f.closeup,
+            measurement: m,
+        })
+        .collect()
+}
+
+/// The spall on the component of exposed bar `id`, if `id` is a bar.
+fn parent_spall(truth: &[TruthDefect], id: u32) -> Option<u32> {
+    let bar = truth
+        .iter()
+        .find(|d| u32::from(d.id) == id && d.class == DefectClass::ExposedRebar)?;
+    truth
+        .iter()
+        .find(|s| s.class == DefectClass::Spalling && s.component == bar.component)
+        .map(|s| u32::from(s.id))
+}
+
+/// A segmenter's masks measured (each 8-connected component one defect of its
+/// mask's class), each tied to the instance most of its pixels lie on. The
+/// segmenters have no bar class: a bar's pixels count as its spall's.
+pub fn detect_segmented<C: ComponentLookup + ?Sized>(
+    f: TruthFrame<'_>,
+    truth: &[TruthDefect],
+    masks: &ClassMasks,
+    components_of: &C,
+) -> Vec<Detection> {
+    let (w, h) = (f.frame.map.width, f.frame.map.height);
+    let instances: Vec<u32> = f
+        .instances
+        .iter()
+        .map(|&i| parent_spall(truth, i).unwrap_or(i))
+        .collect();
+    let mut out = Vec::new();
+    for (mask, class) in [
+        (&masks.crack, DefectClass::Crack),
+        (&masks.spalling, DefectClass::Spalling),
+    ] {
+        let (label, _) = components(&to_bool(mask), w, h);
+        for m in quantify_instances(&label, &|_| Some(class), &|_| None, f.frame, components_of) {
+            out.push(Detection {
+                truth_id: majority_instance(&label, m.instance, &instances),
+                closeup: f.closeup,
+                measurement: m,
+            });
+        }
+    }
+    out
+}
+
+/// The instance most pixels of `label` lie on (0 counts as one: a component
+/// mostly off every defect is a false detection).
+fn majority_instance(labels: &[u32], label: u32, instances: &[u32]) -> u16 {
+    let mut counts = std::collections::BTreeMap::<u32, usize>::new();
+    for (&l, &i) in labels.iter().zip(instances) {
+        if l == label {
+            *counts.entry(i).or_default() += 1;
+        }
+    }
+    let best = counts
+        .into_iter()
+        .max_by_key(|&(i, n)| (n, std::cmp::Reverse(i)));
+    best.map_or(0, |(i, _)| u16::try_from(i).unwrap_or(0))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_component_takes_the_instance_under_most_of_its_pixels() {
+        let labels = [1, 1, 1, 0, 2, 2];
+        let instances = [7, 7, 0, 7, 0, 5];
+        assert_eq!(majority_instance(&labels, 1, &instances), 7);
+        // A tie goes to the lower id, here "no defect".
+        assert_eq!(majority_instance(&labels, 2, &instances), 0);
+        assert_eq!(majority_instance(&labels, 3, &instances), 0);
+    }
+}
