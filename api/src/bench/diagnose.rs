@@ -4,7 +4,8 @@
 //! template without retrieval, retrieval without the 3-D geometry, and the full
 //! grounded chain (before and after the verifier); the share of citations the
 //! verifier confirmed as written; and report time per defect. Cracks on real
-//! images (CrackForest cross-validation) are in `segment_cv`.
+//! images (CrackForest cross-validation) are in `segment_cv`, measurement and
+//! tracking on synthetic scenes in `synthetic`.
 
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -109,6 +110,7 @@ pub fn run(cases_file: Option<&Path>, out: Output) -> anyhow::Result<()> {
     });
     // Cracks on real images: the CrackForest cross-validation's keys.
     super::segment_cv::add_keys(&mut report)?;
+    super::synthetic::add_keys(&mut report)?;
     super::retrieval::run(&mut report)?;
     out.emit(&report, |r| {
         let mut s = format!("Table 4 on {} report cases (retriever {}):\n", r["cases"], r["retriever"].as_str().unwrap_or(""));
@@ -125,6 +127,7 @@ pub fn run(cases_file: Option<&Path>, out: Output) -> anyhow::Result<()> {
         }
         s + &format!("  citations verifiable as written: {:.1} %", 100.0 * verifiable)
             + &super::segment_cv::summary(r)
+            + &super::synthetic::summary(r)
             + &super::retrieval::summary(r)
     })
 }

@@ -11,6 +11,7 @@ mod retrieval;
 mod segment_cv;
 mod store;
 mod store_write;
+mod synthetic;
 
 use std::path::Path;
 use std::time::Duration;
