@@ -123,12 +123,13 @@ pub fn detect_segmented<C: ComponentLookup + ?Sized>(
     out
 }
 
-/// The instance most pixels of `label` lie on (0 counts as one: a component
-/// mostly off every defect is a false detection).
+/// The instance most pixels of `label` lie on, background aside: a segmented
+/// crack is wider than its true trace, so most of its pixels lie beside it.
+/// 0 when the component touches no instance (a false detection).
 fn majority_instance(labels: &[u32], label: u32, instances: &[u32]) -> u16 {
     let mut counts = std::collections::BTreeMap::<u32, usize>::new();
     for (&l, &i) in labels.iter().zip(instances) {
-        if l == label {
+        if l == label && i != 0 {
             *counts.entry(i).or_default() += 1;
         }
     }
@@ -144,11 +145,12 @@ mod tests {
 
     #[test]
     fn a_component_takes_the_instance_under_most_of_its_pixels() {
-        let labels = [1, 1, 1, 0, 2, 2];
-        let instances = [7, 7, 0, 7, 0, 5];
+        let labels = [1, 1, 1, 0, 2, 2, 2, 3];
+        let instances = [0, 0, 7, 7, 5, 4, 0, 0];
+        // Mostly background, but the one instance it touches is 7.
         assert_eq!(majority_instance(&labels, 1, &instances), 7);
-        // A tie goes to the lower id, here "no defect".
-        assert_eq!(majority_instance(&labels, 2, &instances), 0);
+        // A tie goes to the lower id.
+        assert_eq!(majority_instance(&labels, 2, &instances), 4);
         assert_eq!(majority_instance(&labels, 3, &instances), 0);
     }
 }
