@@ -11,6 +11,7 @@ mod retrieval;
 mod segment_cv;
 mod store;
 mod store_write;
+mod synthetic;
 mod update;
 
 use std::path::Path;
