@@ -54,6 +54,15 @@ pub(crate) fn update(
 }
 
 fn summary(r: &UpdateReport) -> String {
+    if !r.created {
+        return format!(
+            "already updated {} with epoch {}: version {} (parent {}), nothing stored\n",
+            r.asset,
+            r.epoch,
+            &r.version[..12],
+            &r.parent[..r.parent.len().min(12)]
+        );
+    }
     let mean = r.changed_fraction.iter().sum::<f64>() / r.changed_fraction.len().max(1) as f64;
     let mut text = format!(
         "{} {} with epoch {} -> {} (parent {}) in {:.1} s\n  changed pixels {:.2} % over {} images; {} of {} bricks re-fitted, {} new; {} mesh tiles changed\n",
