@@ -42,33 +42,12 @@ struct SceneEpoch {
     frames: Vec<SceneFrame>,
 }
 
-fn class_of(c: twinvault_ingest::synth::DefectClass) -> DefectClass {
-    use twinvault_ingest::synth::DefectClass as Synth;
-    match c {
-        Synth::Crack => DefectClass::Crack,
-        Synth::Spalling => DefectClass::Spalling,
-        Synth::ExposedRebar => DefectClass::ExposedRebar,
-    }
-}
-
 fn read_epoch(dir: &Path, months: u32) -> anyhow::Result<SceneEpoch> {
     let path = dir.join("gt/defects.json");
     let text = std::fs::read_to_string(&path).with_context(|| path.display().to_string())?;
     let file: DefectsFile =
         serde_json::from_str(&text).with_context(|| path.display().to_string())?;
-    let truth = file
-        .defects
-        .iter()
-        .map(|d| TruthDefect {
-            id: d.id,
-            class: class_of(d.class),
-            component: d.component.clone(),
-            length_mm: d.length_mm,
-            max_width_mm: d.max_width_mm,
-            mean_width_mm: d.mean_width_mm,
-            depth_mm: d.depth_mm,
-        })
-        .collect();
+    let truth = file.defects.iter().map(TruthDefect::from).collect();
     let set = twinvault_ingest::cameras::transforms::read(&dir.join("transforms.json"))?;
     let mut frames = Vec::with_capacity(set.frames.len());
     for (i, f) in set.frames.iter().enumerate() {

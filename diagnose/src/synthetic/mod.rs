@@ -28,6 +28,25 @@ pub struct TruthDefect {
     pub depth_mm: f64,
 }
 
+impl From<&twinvault_ingest::synth::DefectRecord> for TruthDefect {
+    fn from(d: &twinvault_ingest::synth::DefectRecord) -> Self {
+        use twinvault_ingest::synth::DefectClass as Synth;
+        Self {
+            id: d.id,
+            class: match d.class {
+                Synth::Crack => DefectClass::Crack,
+                Synth::Spalling => DefectClass::Spalling,
+                Synth::ExposedRebar => DefectClass::ExposedRebar,
+            },
+            component: d.component.clone(),
+            length_mm: d.length_mm,
+            max_width_mm: d.max_width_mm,
+            mean_width_mm: d.mean_width_mm,
+            depth_mm: d.depth_mm,
+        }
+    }
+}
+
 /// One defect measured in one frame, with the ground-truth instance under it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Detection {

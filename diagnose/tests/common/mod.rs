@@ -6,7 +6,6 @@
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use twinvault_diagnose::DefectClass;
 use twinvault_diagnose::quantify::{Frame, NamedBox, PinholeCamera, WorldMap};
 use twinvault_diagnose::synthetic::{ScoredEpoch, TruthDefect, TruthFrame, detect_truth};
 use twinvault_ingest::synth::{DefectsFile, Scene, SynthConfig, write_scene};
@@ -90,29 +89,9 @@ pub fn truth(month: u32) -> DefectsFile {
     serde_json::from_str(&text).unwrap()
 }
 
-pub fn class_of(c: twinvault_ingest::synth::DefectClass) -> DefectClass {
-    match c {
-        twinvault_ingest::synth::DefectClass::Crack => DefectClass::Crack,
-        twinvault_ingest::synth::DefectClass::Spalling => DefectClass::Spalling,
-        twinvault_ingest::synth::DefectClass::ExposedRebar => DefectClass::ExposedRebar,
-    }
-}
-
 /// `month`'s ground truth as the scorer takes it.
 pub fn truth_defects(month: u32) -> Vec<TruthDefect> {
-    truth(month)
-        .defects
-        .iter()
-        .map(|d| TruthDefect {
-            id: d.id,
-            class: class_of(d.class),
-            component: d.component.clone(),
-            length_mm: d.length_mm,
-            max_width_mm: d.max_width_mm,
-            mean_width_mm: d.mean_width_mm,
-            depth_mm: d.depth_mm,
-        })
-        .collect()
+    truth(month).defects.iter().map(TruthDefect::from).collect()
 }
 
 /// `month` with every frame's ground-truth instances measured as masks.
