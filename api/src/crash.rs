@@ -143,7 +143,14 @@ pub fn run_rounds(
             .map_err(|_| anyhow::anyhow!("reader thread panicked"))?;
         report.commits_reported += ids.len();
 
-        let store = Store::open(&store_dir)?;
+        let store = match Store::open(&store_dir) {
+            // Killed before its first `init` finished: nothing committed, nothing to check.
+            Err(StoreError::NotAStore { .. }) if reported.is_empty() && ids.is_empty() => {
+                progress(round + 1);
+                continue;
+            }
+            opened => opened?,
+        };
         let fsck = store.fsck()?;
         if !fsck.is_clean() {
             report.fsck_failures += 1;
