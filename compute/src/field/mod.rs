@@ -1,5 +1,7 @@
 //! The voxel radiance field: trilinear density and colour, volume rendering
-//! (seed equation 5) with its analytic gradients, and training (equation 8).
+//! (seed equation 5) with its analytic gradients, and training (equation 8,
+//! plus Mip-NeRF 360's distortion loss, which gathers each ray's weight into
+//! one surface where sparse views of weak texture otherwise leave fog).
 
 mod background;
 mod camera;

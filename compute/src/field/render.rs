@@ -67,6 +67,10 @@ pub struct RayGradient {
     /// front of a known surface.
     pub front: f32,
     pub front_cutoff: f32,
+    /// Weight of Mip-NeRF 360's distortion loss, Σᵢⱼ wᵢwⱼ|tᵢ − tⱼ| + ⅓Σ wᵢ²δ:
+    /// it gathers a ray's weight into one short interval, a surface, where a
+    /// textureless wall would otherwise be fitted by fog spread along the ray.
+    pub distortion: f32,
 }
 
 /// Per-thread storage reused between rays.
@@ -166,10 +170,12 @@ pub fn backward_ray(
     }
     suffix[4] = t_final * t_far;
     let delta = settings.step;
+    let distortion = distortion_values(scratch, delta, grad.distortion);
+    let mut distortion_suffix = 0f32;
     // The free-space term's value is 1 per sample before the cutoff, 0 after
     // and 0 for the background, so its suffix starts at zero.
     let mut front_suffix = 0f32;
-    for s in scratch.samples.iter().rev() {
+    for (k, s) in scratch.samples.iter().enumerate().rev() {
         let values = [s.colour[0], s.colour[1], s.colour[2], s.colour[3], s.t];
         let keep = s.transmittance * (1.0 - s.alpha);
         let mut d_sigma = grad.sparsity;
@@ -184,6 +190,10 @@ pub fn backward_ray(
             d_sigma += delta * g[c] * (keep * values[c] - suffix[c]);
         }
         let w = s.transmittance * s.alpha;
+        if let Some(d) = distortion.as_ref().and_then(|d| d.get(k)) {
+            d_sigma += delta * grad.distortion * (keep * d - distortion_suffix);
+            distortion_suffix += w * d;
+        }
         let mut d_raw = [0f32; CHANNELS];
         d_raw[DENSITY] = d_sigma * sigmoid(s.raw_density + field.density_shift);
         for c in 0..4 {
@@ -194,6 +204,51 @@ pub fn backward_ray(
         front_suffix += w * in_front;
         grads.add_corners(&s.corners, &d_raw);
     }
+}
+
+/// The distortion loss of the last ray `render_ray` drew with `scratch`.
+#[cfg(test)]
+pub(super) fn distortion_loss(scratch: &RayScratch, delta: f32) -> f32 {
+    let s = &scratch.samples;
+    let w: Vec<f32> = s.iter().map(|s| s.transmittance * s.alpha).collect();
+    let mut l = 0.0;
+    for i in 0..s.len() {
+        for j in 0..s.len() {
+            l += w[i] * w[j] * (s[i].t - s[j].t).abs();
+        }
+        l += w[i] * w[i] * delta / 3.0;
+    }
+    l
+}
+
+/// ∂L_dist/∂wᵢ per sample (`None` when the loss is off): the distortion loss
+/// is a function of the weights, so its σ gradient is that of compositing
+/// these values, which the backward loop already does for colours.
+fn distortion_values(scratch: &RayScratch, delta: f32, weight: f32) -> Option<Vec<f32>> {
+    if weight == 0.0 {
+        return None;
+    }
+    let w: Vec<f32> = scratch
+        .samples
+        .iter()
+        .map(|s| s.transmittance * s.alpha)
+        .collect();
+    let (total_w, total_wt) = scratch
+        .samples
+        .iter()
+        .zip(&w)
+        .fold((0f32, 0f32), |(a, b), (s, &wi)| (a + wi, b + wi * s.t));
+    let (mut before_w, mut before_wt) = (0f32, 0f32);
+    let mut out = Vec::with_capacity(w.len());
+    for (s, &wi) in scratch.samples.iter().zip(&w) {
+        let (after_w, after_wt) = (total_w - before_w - wi, total_wt - before_wt - wi * s.t);
+        // Σⱼ wⱼ|tᵢ − tⱼ| from prefix and suffix sums.
+        let spread = s.t * before_w - before_wt + after_wt - s.t * after_w;
+        out.push(2.0 * spread + 2.0 / 3.0 * wi * delta);
+        before_w += wi;
+        before_wt += wi * s.t;
+    }
+    Some(out)
 }
 
 pub fn point(ray: &Ray, t: f32) -> [f32; 3] {

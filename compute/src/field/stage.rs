@@ -102,6 +102,7 @@ impl Stage<'_> {
                             sparsity: sparsity * scale,
                             near_penalty: self.config.near_penalty * scale,
                             near_penalty_reach: self.config.near_penalty_reach,
+                            distortion: self.config.gamma_distortion * scale,
                             ..RayGradient::default()
                         };
                         for ((gc, o), t) in g.rgb.iter_mut().zip(out.rgb).zip(target) {

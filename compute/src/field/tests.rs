@@ -81,6 +81,56 @@ fn analytic_gradients_match_finite_differences() {
 }
 
 #[test]
+fn distortion_gradient_matches_finite_differences() {
+    let (field, bg) = small_field();
+    let ray = Ray {
+        origin: [-0.5, 0.3, 0.2],
+        dir: normalise([1.0, 0.45, 0.6]),
+    };
+    let s = RenderSettings {
+        step: 0.07,
+        near: 0.0,
+        min_transmittance: 0.0,
+    };
+    let weight = 100.0;
+    let g = RayGradient {
+        distortion: weight,
+        ..RayGradient::default()
+    };
+    let loss = |f: &VoxelField| {
+        let mut scratch = RayScratch::default();
+        render_ray(f, &bg, None, &ray, &s, 0.3, &mut scratch);
+        weight * super::render::distortion_loss(&scratch, s.step)
+    };
+    let mut scratch = RayScratch::default();
+    render_ray(&field, &bg, None, &ray, &s, 0.3, &mut scratch);
+    let mut grads = GradBuf::new(field.grid.voxel_count(), bg.width * bg.height);
+    backward_ray(&field, &s, &scratch, &g, &mut grads);
+    let largest = grads
+        .touched
+        .iter()
+        .map(|&v| grads.grid[v as usize * CHANNELS + DENSITY].abs())
+        .fold(0f32, f32::max);
+    assert!(largest > 1e-3, "largest gradient {largest}");
+    let mut nonzero = 0;
+    for &v in grads.touched.iter() {
+        let i = v as usize * CHANNELS + DENSITY;
+        let h = 1e-2;
+        let (mut a, mut b) = (field.clone(), field.clone());
+        a.grid.data[i] += h;
+        b.grid.data[i] -= h;
+        let fd = (loss(&a) - loss(&b)) / (2.0 * h);
+        let an = grads.grid[i];
+        assert!(
+            (fd - an).abs() <= 0.01 * largest + 0.03 * fd.abs(),
+            "voxel {v}: fd {fd} analytic {an}"
+        );
+        nonzero += usize::from(an.abs() > 0.05 * largest);
+    }
+    assert!(nonzero > 10, "{nonzero} voxels with a gradient");
+}
+
+#[test]
 fn an_empty_field_shows_the_background_and_an_opaque_one_stops_rays() {
     let (mut field, bg) = small_field();
     let ray = Ray {

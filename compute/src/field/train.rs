@@ -58,6 +58,9 @@ pub struct TrainConfig {
     pub gamma_sparse: f32,
     /// Total-variation weight on the touched voxels' density (per metre).
     pub tv_density: f32,
+    /// Weight of Mip-NeRF 360's distortion loss on every ray, distances in
+    /// metres (see `RayGradient::distortion`; 0 switches it off).
+    pub gamma_distortion: f32,
     /// Weight of the density penalty on samples within `near_penalty_reach`
     /// metres of the camera (0 switches it off).
     pub near_penalty: f32,
@@ -86,14 +89,17 @@ impl Default for TrainConfig {
                 voxel_size: 0.2,
                 iterations: 600,
                 rays_per_batch: 4096,
-                lr_density: 0.1,
+                // Opaque at 0.2 m takes about 30 raw units above the initial
+                // shift: at 0.1 a voxel needs 300 steps, more than the
+                // quick budget gives, and the fit settles in fog.
+                lr_density: 0.5,
                 lr_colour: 0.1,
             },
             fine: StageConfig {
                 voxel_size: 0.1,
                 iterations: 900,
                 rays_per_batch: 4096,
-                lr_density: 0.08,
+                lr_density: 0.4,
                 lr_colour: 0.08,
             },
             aux_weight: 1.0,
@@ -101,6 +107,8 @@ impl Default for TrainConfig {
             gamma_line: 0.02,
             gamma_sparse: 1e-4,
             tv_density: 1e-6,
+            // Best F1 and depth of 0.001, 0.01, 0.03 and 0.1 on the quick bridge.
+            gamma_distortion: 0.03,
             near_penalty: 1e-2,
             near_penalty_reach: 1.0,
             depth_rays_per_batch: 1024,

@@ -34,6 +34,55 @@ pub fn branch_name(b: Branch) -> &'static str {
     }
 }
 
+/// X̂ scored against the true coordinates, image by image.
+#[derive(Debug, Default)]
+pub struct CoordScore {
+    abs_sum: f64,
+    scored: usize,
+    hits: usize,
+    surface: usize,
+    failures: Vec<String>,
+    images: usize,
+}
+
+impl CoordScore {
+    /// One image: its X̂ (`Err`: why it did not register) against `truth`.
+    pub fn add(&mut self, found: Result<&[Option<[f32; 3]>], String>, truth: &[Option<[f32; 3]>]) {
+        self.images += 1;
+        self.surface += truth.iter().filter(|t| t.is_some()).count();
+        match found {
+            Ok(coords) => {
+                for (x, t) in coords.iter().zip(truth) {
+                    if let (Some(x), Some(t)) = (x, t) {
+                        let d = (0..3).map(|k| (x[k] - t[k]).powi(2)).sum::<f32>().sqrt();
+                        self.abs_sum += f64::from(d);
+                        self.scored += 1;
+                        self.hits += usize::from(d <= 0.05);
+                    }
+                }
+            }
+            Err(why) => self.failures.push(why),
+        }
+    }
+
+    pub fn row(self, span_months: u32, branch: &'static str, seconds: f64) -> LocalizationRow {
+        LocalizationRow {
+            span_months,
+            branch,
+            images: self.images,
+            registered: self.images - self.failures.len(),
+            mae_mm: if self.scored == 0 {
+                f64::NAN
+            } else {
+                1000.0 * self.abs_sum / self.scored as f64
+            },
+            recall_5cm: self.hits as f64 / self.surface.max(1) as f64,
+            seconds_per_image: seconds / self.images.max(1) as f64,
+            failures: self.failures,
+        }
+    }
+}
+
 /// Localizes `epoch`'s images with `branch`; the refined cameras (the prior
 /// where registration failed) come back with the row.
 pub fn localize_epoch(
@@ -46,47 +95,21 @@ pub fn localize_epoch(
         ..LocalizeConfig::default()
     };
     let render = |c: &PinholeCamera| ReferenceView::from_rendered(c, render_view(twin, c), 0.5);
-    let (mut abs_sum, mut scored, mut hits, mut surface) = (0.0f64, 0usize, 0usize, 0usize);
+    let mut score = CoordScore::default();
     let mut cameras = Vec::new();
-    let mut failures = Vec::new();
     let mut seconds = 0.0;
     for ((view, prior), truth) in epoch.views.iter().zip(&epoch.priors).zip(&epoch.coords) {
-        surface += truth.iter().filter(|t| t.is_some()).count();
         let start = Instant::now();
         let found = localize(&view.image, prior, &render, &cfg);
         seconds += start.elapsed().as_secs_f64();
-        match found {
-            Ok(l) => {
-                for (x, t) in l.coords.iter().zip(truth) {
-                    if let (Some(x), Some(t)) = (x, t) {
-                        let d = (0..3).map(|k| (x[k] - t[k]).powi(2)).sum::<f32>().sqrt();
-                        abs_sum += f64::from(d);
-                        scored += 1;
-                        hits += usize::from(d <= 0.05);
-                    }
-                }
-                cameras.push(Some(l.camera));
-            }
-            Err(e) => {
-                failures.push(e.to_string());
-                cameras.push(None);
-            }
+        match &found {
+            Ok(l) => score.add(Ok(&l.coords), truth),
+            Err(e) => score.add(Err(e.to_string()), truth),
         }
+        cameras.push(found.ok().map(|l| l.camera));
     }
-    let n = epoch.views.len();
-    let row = LocalizationRow {
-        span_months: epoch.month,
-        branch: branch_name(branch),
-        images: n,
-        registered: n - failures.len(),
-        mae_mm: if scored == 0 {
-            f64::NAN
-        } else {
-            1000.0 * abs_sum / scored as f64
-        },
-        recall_5cm: hits as f64 / surface.max(1) as f64,
-        seconds_per_image: seconds / n.max(1) as f64,
-        failures,
-    };
-    (row, cameras)
+    (
+        score.row(epoch.month, branch_name(branch), seconds),
+        cameras,
+    )
 }

@@ -7,6 +7,7 @@
 mod change;
 mod data;
 mod localization;
+mod peer;
 mod table3;
 
 use std::path::Path;
@@ -24,6 +25,7 @@ use crate::output::Output;
 use change::{ChangeRow, sweep};
 use data::{EpochData, synthesise};
 use localization::{LocalizationRow, localize_epoch};
+use peer::{localize_epoch_opencv, opencv_python};
 use table3::{Table3Row, table3};
 
 /// One epoch's local update in the chain 0 → 3 → 6 → 12.
@@ -74,13 +76,21 @@ pub fn run(quick: bool, dir: Option<&Path>, scenes: &[Scene], out: Output) -> an
     let root = dir.unwrap_or(tmp.path());
     let (w, h) = if quick { (160, 120) } else { (320, 240) };
     let mut reports = Vec::new();
+    let python = opencv_python();
+    if let Err(why) = &python {
+        eprintln!("bench update: the OpenCV peer is not available: {why}");
+    }
     for &scene in scenes {
         eprintln!(
             "bench update: {} at {w}x{h}: synthesising 4 epochs",
             scene.name()
         );
         let (epochs, roi) = synthesise(scene, &root.join(scene.name()), w as u32, h as u32)?;
-        let report = measure_scene(scene.name(), &epochs, roi, quick, [w, h])?;
+        let peer = python
+            .as_ref()
+            .ok()
+            .map(|p| (p.as_path(), root.join(scene.name()).join("peer")));
+        let report = measure_scene(scene.name(), &epochs, roi, quick, [w, h], peer)?;
         if !out.json {
             print_scene(&report);
         }
@@ -91,7 +101,10 @@ pub fn run(quick: bool, dir: Option<&Path>, scenes: &[Scene], out: Output) -> an
             "{}",
             serde_json::to_string_pretty(&serde_json::json!({
                 "scenes": reports,
-                "peer": "not available: the OpenCV ORB + solvePnPRansac peer is not built yet",
+                "peer": match &python {
+                    Ok(_) => format!("opencv-sift: {} via tools/peer/opencv_localize.py", peer::OPENCV),
+                    Err(why) => format!("not available: {why}"),
+                },
                 "goals": {
                     "fused_mae_mm_12_months": "<= 30",
                     "recall_5cm": ">= 0.85",
@@ -111,6 +124,7 @@ fn measure_scene(
     roi: [[f64; 3]; 2],
     quick: bool,
     size: [usize; 2],
+    peer: Option<(&Path, std::path::PathBuf)>,
 ) -> anyhow::Result<SceneReport> {
     let progress = |p: twinvault_compute::field::TrainProgress| {
         if p.iteration % 200 == 1 || p.iteration == p.iterations {
@@ -144,6 +158,10 @@ fn measure_scene(
                 fused_cameras = cams;
             }
             localization.push(row);
+        }
+        if let Some((python, scratch)) = &peer {
+            let dir = scratch.join(format!("month_{:02}", epoch.month));
+            localization.push(localize_epoch_opencv(python, &parent, epoch, &dir)?);
         }
         // Change and update against the twin as followed so far, at the poses found.
         let inputs: Vec<InputView> = epoch
