@@ -53,6 +53,19 @@ pub fn encode_mask_png(mask: &[bool], width: usize, height: usize) -> Result<Vec
     Ok(out.into_inner())
 }
 
+/// The stored intrinsics of a pinhole camera: the inverse of [`camera`].
+pub fn intrinsics_of(c: &PinholeCamera) -> Intrinsics {
+    Intrinsics {
+        width: c.width as u32,
+        height: c.height as u32,
+        fx: c.fx,
+        fy: c.fy,
+        cx: c.cx,
+        cy: c.cy,
+        ..Intrinsics::default()
+    }
+}
+
 /// The camera of stored intrinsics and an OpenCV camera-to-world pose; refuses
 /// lens distortion (rays are traced through an ideal pinhole).
 pub fn camera(k: &Intrinsics, c2w: &Matrix4) -> Result<PinholeCamera, String> {

@@ -6,182 +6,16 @@
 use std::sync::atomic::AtomicBool;
 
 use twinvault_compute::ComputeError;
-use twinvault_compute::field::{
-    Background, CHANNELS, DENSITY, PinholeCamera, TrainConfig, TrainedField, VoxelField,
-    settings_for,
-};
-use twinvault_compute::inputs::encode_png;
-use twinvault_compute::jobs::reconstruct::MESH_TILE_M;
 use twinvault_compute::jobs::*;
-use twinvault_compute::reconstruct::{render_view, surface};
 use twinvault_schema::ObjectId;
-use twinvault_schema::camera::pose_record;
-use twinvault_schema::record::{
-    AssetKind, Epoch, FieldTree, Image, Intrinsics, JobSpec, TwinVersion,
-};
+use twinvault_schema::record::{AssetKind, FieldTree};
+use twinvault_store::RefKind;
+use twinvault_store::Store;
 use twinvault_store::bricks::changed_bricks;
-use twinvault_store::tiles::{read_mesh, write_mesh};
-use twinvault_store::{NewVersion, RefKind, Store};
+use twinvault_store::tiles::read_mesh;
 
-const DATE: &str = "2028-01-15";
-const SIZE: (usize, usize) = (160, 120);
-
-/// A 4 × 4 m wall facing −z at z = 1.5 m with a multi-scale texture; inside
-/// the dent's square its face sits `dent` metres further back, darker.
-fn wall(dent: f32) -> TrainedField {
-    let mut field = VoxelField::empty([40, 40, 24], [0.0; 3], 0.1, 1e-4);
-    let logit = |c: f32| (c / (1.0 - c)).ln();
-    for z in 0..24 {
-        for y in 0..40 {
-            for x in 0..40 {
-                let p = field.centre(x, y, z);
-                // Inside one stored brick (16 voxels: 1.6–3.2 m), margin included.
-                let in_dent = (2.0..2.8).contains(&p[0]) && (2.0..2.8).contains(&p[1]);
-                let face = if in_dent { 1.5 + dent } else { 1.5 };
-                let solid = p[2] >= face && p[2] <= face + 0.4;
-                let t = 0.25 * value_noise(p[0], p[1], 0.3) + 0.12 * value_noise(p[0], p[1], 0.12);
-                let grey = if in_dent && dent > 0.0 {
-                    0.3 + 0.5 * t
-                } else {
-                    0.5 + t
-                };
-                let o = field.voxel_index(x, y, z) * CHANNELS;
-                // σ ≈ 50 per metre inside: opaque within a voxel.
-                field.grid.data[o + DENSITY] = if solid { 57.0 } else { -8.0 };
-                for c in 1..CHANNELS {
-                    field.grid.data[o + c] = logit(grey.clamp(0.05, 0.95));
-                }
-            }
-        }
-    }
-    let settings = settings_for(&field, &TrainConfig::default());
-    TrainedField {
-        field,
-        background: Background::new(8, 4),
-        settings,
-        final_mse: 0.0,
-        plane_points: 0,
-        line_points: 0,
-        occupied_fraction: 1.0,
-    }
-}
-
-/// Smooth noise in [−1, 1] on a lattice of `cell` metres: a texture without
-/// periods, so no shifted pose matches as well as the true one.
-fn value_noise(x: f32, y: f32, cell: f32) -> f32 {
-    let hash = |i: i64, j: i64| {
-        let h = (i.wrapping_mul(73_856_093) ^ j.wrapping_mul(19_349_663)) as u64;
-        let h = h.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 40;
-        (h % 2001) as f32 / 1000.0 - 1.0
-    };
-    let (u, v) = (x / cell, y / cell);
-    let (i, j) = (u.floor() as i64, v.floor() as i64);
-    let (fu, fv) = (u - u.floor(), v - v.floor());
-    let top = hash(i, j) * (1.0 - fu) + hash(i + 1, j) * fu;
-    let bottom = hash(i, j + 1) * (1.0 - fu) + hash(i + 1, j + 1) * fu;
-    top * (1.0 - fv) + bottom * fv
-}
-
-fn camera(x: f64, y: f64) -> PinholeCamera {
-    PinholeCamera {
-        fx: 150.0,
-        fy: 150.0,
-        cx: SIZE.0 as f64 / 2.0,
-        cy: SIZE.1 as f64 / 2.0,
-        width: SIZE.0,
-        height: SIZE.1,
-        c2w: [
-            [1.0, 0.0, 0.0, x],
-            [0.0, 1.0, 0.0, y],
-            [0.0, 0.0, 1.0, -1.5],
-            [0.0, 0.0, 0.0, 1.0],
-        ],
-    }
-}
-
-/// A store whose `main` holds the flat wall, and an epoch of the dented wall
-/// seen from three cameras whose priors are `offset` metres off sideways.
-fn store_with_new_epoch(offset: f64, dent: f32) -> (tempfile::TempDir, Store) {
-    let dir = tempfile::tempdir().unwrap();
-    let store = Store::init(dir.path()).unwrap();
-    let asset = store
-        .create_asset("br", AssetKind::Bridge, "Wall", "test")
-        .unwrap();
-    let parent = wall(0.0);
-    let field = write_field(store.objects(), &parent).unwrap();
-    let mesh = write_mesh(store.objects(), &surface(&parent.field, 0.5), MESH_TILE_M).unwrap();
-    let version = TwinVersion {
-        asset_id: asset.id.clone(),
-        field: Some(field.to_ref()),
-        mesh: Some(mesh.0.to_ref()),
-        job: Some(JobSpec {
-            kind: "reconstruct".into(),
-            ..Default::default()
-        }),
-        author: "test".into(),
-        message: "the flat wall".into(),
-        ..Default::default()
-    };
-    store
-        .commit(NewVersion {
-            asset: "br",
-            version,
-            branch: Some("main"),
-            defects: None,
-            actor: "test",
-        })
-        .unwrap();
-    let truth = wall(dent);
-    let mut images = Vec::new();
-    for (k, x) in [2.1, 2.4, 2.7].into_iter().enumerate() {
-        let true_camera = camera(x, 2.4);
-        let png = encode_png(&render_view(&truth, &true_camera).image).unwrap();
-        let blob = store.objects().put(&png).unwrap();
-        let mut prior = true_camera;
-        prior.c2w[0][3] += offset;
-        let record = Image {
-            blob: Some(blob.to_ref()),
-            file_name: format!("frame_{k:03}.png"),
-            intrinsics: Some(Intrinsics {
-                width: SIZE.0 as u32,
-                height: SIZE.1 as u32,
-                fx: 150.0,
-                fy: 150.0,
-                cx: SIZE.0 as f64 / 2.0,
-                cy: SIZE.1 as f64 / 2.0,
-                ..Default::default()
-            }),
-            pose_prior: Some(pose_record(&prior.c2w)),
-            ..Default::default()
-        };
-        images.push(store.objects().put_record(&record).unwrap().to_ref());
-    }
-    let epoch = Epoch {
-        date: DATE.into(),
-        images,
-        ..Default::default()
-    };
-    store.add_epoch("br", &epoch, "test").unwrap();
-    (dir, store)
-}
-
-fn update_job(cancel: Option<&AtomicBool>) -> UpdateJob<'_> {
-    let mut options = UpdateOptions::default();
-    options.update.refine.stage.iterations = 60;
-    options.update.refine.stage.rays_per_batch = 1024;
-    options.update.band_m = 0.3;
-    options.update.refine.stage.lr_density = 0.1;
-    // The dent spans 40 px: the threshold's window must be wider than it.
-    options.evidence.change.window_radius = 60;
-    UpdateJob {
-        asset: "br",
-        epoch: DATE,
-        views: None,
-        options,
-        actor: "test",
-        cancel,
-    }
-}
+mod wall;
+use wall::{store_with_new_epoch, true_cameras, update_job};
 
 fn tree(store: &Store, hex: &str) -> FieldTree {
     let id = hex.parse::<ObjectId>().unwrap();
@@ -209,6 +43,61 @@ fn an_update_commits_a_child_that_shares_untouched_bricks_and_replays_to_itself(
             .get(&ObjectId::from_ref(Some(m)).unwrap().unwrap())
             .unwrap();
         assert_eq!(&png[1..4], b"PNG");
+    }
+    // Registration is kept per image, in the masks' order, near the truth.
+    assert_eq!(v.registrations.len(), v.change_masks.len());
+    let epoch = store.epoch("br", wall::DATE).unwrap().1;
+    let found = RegisteredVersion::load(&store, "br", VersionChoice::Epoch(wall::DATE)).unwrap();
+    assert_eq!(found.id, id);
+    let cameras = found.cameras().unwrap();
+    let priors = found.priors().unwrap();
+    for (k, (reg, truth)) in v.registrations.iter().zip(true_cameras()).enumerate() {
+        assert_eq!(reg.file_name, format!("frame_{k:03}.png"));
+        assert_eq!(reg.image.as_ref(), Some(&epoch.images[k]));
+        assert!(reg.inliers > 0 && reg.matches >= reg.inliers, "{reg:?}");
+        assert!(reg.reprojection_rms_px.is_finite() && reg.model_rms_m.is_finite());
+        assert!(reg.mean_confidence > 0.0 && reg.coords_min_opacity > 0.0);
+        let off = |c2w: &[[f64; 4]; 4]| {
+            (0..3)
+                .map(|i| (c2w[i][3] - truth.c2w[i][3]).powi(2))
+                .sum::<f64>()
+                .sqrt()
+        };
+        eprintln!(
+            "{}: refined {:.4} m from the truth, {} of {} inliers, {:.2} px",
+            reg.file_name,
+            off(&cameras[k].c2w),
+            reg.inliers,
+            reg.matches,
+            reg.reprojection_rms_px
+        );
+        // The priors are 5 cm off sideways; the refined poses much nearer.
+        assert!(
+            (off(&priors[k]) - 0.05).abs() < 1e-9,
+            "prior {:?}",
+            priors[k]
+        );
+        assert!(off(&cameras[k].c2w) < 0.02, "refined {:?}", cameras[k].c2w);
+        assert_eq!((cameras[k].width, cameras[k].fx), (truth.width, truth.fx));
+    }
+    let err =
+        RegisteredVersion::load(&store, "br", VersionChoice::Rev(&parent.to_hex())).unwrap_err();
+    assert!(err.to_string().contains("no image registrations"), "{err}");
+    // X̂ regenerated at the refined poses lies on the parent's flat face.
+    let coords = found.scene_coordinates(&store, &mut |_, _| {}).unwrap();
+    for view in &coords {
+        let z: Vec<f32> = view.coords.iter().flatten().map(|p| p[2]).collect();
+        assert!(
+            z.len() > view.coords.len() / 2,
+            "{} of {}",
+            z.len(),
+            view.coords.len()
+        );
+        assert!(
+            z.iter().all(|z| (z - 1.5).abs() < 0.1),
+            "{:?}",
+            z.iter().copied().reduce(f32::max)
+        );
     }
     eprintln!(
         "changed {:?}, bricks {} trainable / {} new / {} total, tiles changed {}",

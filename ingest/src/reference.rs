@@ -103,6 +103,7 @@ pub fn ingest_reference(
     version.job = None;
     version.metrics.clear();
     version.change_masks.clear();
+    version.registrations.clear();
     version.valid_time = valid_time;
     version.author = actor.to_string();
     let name = file

@@ -72,7 +72,11 @@ impl Store {
             .change_masks
             .iter()
             .map(|m| ("change mask", Some(m)));
-        for (what, r) in singles.into_iter().chain(masks) {
+        let registered = version
+            .registrations
+            .iter()
+            .map(|r| ("registered image", r.image.as_ref()));
+        for (what, r) in singles.into_iter().chain(masks).chain(registered) {
             if let Some(target) = ObjectId::from_ref(r)?
                 && !self.objects().contains(&target)?
             {

@@ -76,6 +76,9 @@ impl Store {
                 for m in &v.change_masks {
                     push(&mut out, Node::ChangeMask, Some(m))?;
                 }
+                for r in &v.registrations {
+                    push(&mut out, Node::Image, r.image.as_ref())?;
+                }
             }
             Node::Epoch => {
                 let e: Epoch = self.record(id)?;

@@ -16,6 +16,8 @@ pub struct EpochViews {
     pub epoch_id: ObjectId,
     /// Unix seconds of the epoch's date: the version's valid time.
     pub valid_time: i64,
+    /// The chosen frames' Image records, in frame order.
+    pub image_records: Vec<ObjectId>,
     /// Content hashes of the chosen image files, in frame order.
     pub image_blobs: Vec<ObjectId>,
     pub file_names: Vec<String>,
@@ -63,6 +65,7 @@ pub fn load_epoch(
     let mut out = EpochViews {
         epoch_id,
         valid_time,
+        image_records: Vec::new(),
         image_blobs: Vec::new(),
         file_names: Vec::new(),
         views: Vec::new(),
@@ -94,6 +97,7 @@ pub fn load_epoch(
             .and_then(pose_matrix)
             .ok_or_else(|| bad("pose", "has neither a reference pose nor a prior".into()))?;
         let camera = camera(&k, &pose).map_err(|e| bad("camera", e))?;
+        out.image_records.push(id);
         out.image_blobs.push(blob);
         out.file_names.push(image.file_name.clone());
         out.views.push(InputView {

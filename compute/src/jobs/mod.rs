@@ -4,11 +4,13 @@
 
 pub mod epoch;
 pub mod reconstruct;
+pub mod registration;
 pub mod render;
 pub mod stored;
 pub mod update;
 
 pub use reconstruct::{JobReport, MetricValue, ReconstructJob, run_reconstruct};
+pub use registration::{RegisteredVersion, VersionChoice};
 pub use render::{depth_png_mm, load_version_field, render_version};
 pub use stored::{read_field, write_field};
 pub use update::{UpdateJob, UpdateOptions, UpdateReport, run_update};

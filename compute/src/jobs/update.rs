@@ -1,7 +1,9 @@
 //! The update job: a new epoch's images against the twin on `main` → change
 //! masks → the field re-fitted where they say the structure changed → its
 //! surface → one new version whose field and mesh trees share every untouched
-//! brick and tile with the parent. Same inputs and options, same version hash.
+//! brick and tile with the parent, and what registration found per image
+//! (in the order of the change masks). Same inputs and options, same version
+//! hash.
 
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
@@ -16,13 +18,13 @@ use twinvault_store::{NewVersion, RefKind, Store};
 
 use super::epoch::{EpochViews, load_epoch};
 use super::reconstruct::{MESH_TILE_M, MetricValue, check_cancel};
+use super::registration::{registration_record, twin_view};
 use super::stored::{BRICK_SIZE, read_field, write_field};
 use crate::field::{TrainError, TrainProgress};
 use crate::freq::EnhanceConfig;
 use crate::fusion::{FusionConfig, fuse};
 use crate::inputs::encode_mask_png;
-use crate::localize::{LocalizeConfig, ReferenceView, localize};
-use crate::reconstruct::render_view;
+use crate::localize::{LocalizeConfig, localize};
 use crate::reconstruct::{ReconstructOptions, prepare_views, surface};
 use crate::update::{EvidenceConfig, UpdateConfig, UpdateView, gather_evidence, local_update};
 use crate::{CODE_VERSION, ComputeError, Result};
@@ -143,8 +145,9 @@ pub fn run_update(
         ..ReconstructOptions::default()
     };
     let mut inputs = epoch.views.clone();
-    let mut registration = Vec::with_capacity(inputs.len());
-    for (i, (view, name)) in inputs.iter_mut().zip(&epoch.file_names).enumerate() {
+    let mut registrations = Vec::with_capacity(inputs.len());
+    let frames = epoch.file_names.iter().zip(&epoch.image_records);
+    for (i, (view, (name, record))) in inputs.iter_mut().zip(frames).enumerate() {
         progress(TrainProgress {
             stage: "localize",
             iteration: i,
@@ -153,11 +156,7 @@ pub fn run_update(
         });
         check_cancel(job.cancel)?;
         let twin = |camera: &crate::field::PinholeCamera| {
-            ReferenceView::from_rendered(
-                camera,
-                render_view(&parent, camera),
-                o.evidence.min_opacity,
-            )
+            twin_view(&parent, camera, o.evidence.min_opacity)
         };
         let found = localize(&view.image, &view.camera, &twin, &o.localize).map_err(|source| {
             ComputeError::NotRegistered {
@@ -166,7 +165,13 @@ pub fn run_update(
                 source,
             }
         })?;
-        registration.push((found.inliers, found.reprojection_rms_px));
+        registrations.push(registration_record(
+            record,
+            name,
+            &view.camera,
+            &found,
+            o.evidence.min_opacity,
+        ));
         view.camera = found.camera;
     }
     let views = prepare_views(&inputs, &prep);
@@ -253,14 +258,17 @@ pub fn run_update(
     }
     let mean_changed = changed_fraction.iter().sum::<f64>() / changed_fraction.len().max(1) as f64;
     let matches: usize = evidence.iter().map(|e| e.matches.len()).sum();
-    let inliers: usize = registration.iter().map(|r| r.0).sum();
-    let rms = registration.iter().map(|r| r.1).fold(0.0, f64::max);
+    let inliers: u32 = registrations.iter().map(|r| r.inliers).sum();
+    let rms = registrations
+        .iter()
+        .map(|r| r.reprojection_rms_px)
+        .fold(0.0, f64::max);
     let metrics: Vec<Metric> = [
         ("carved_voxels", fit.carved_voxels as f64, ""),
         ("changed_fraction", mean_changed, ""),
         ("local_iterations", fit.iterations as f64, ""),
         ("local_mse", f64::from(fit.trained.final_mse), ""),
-        ("localize_inliers", inliers as f64, ""),
+        ("localize_inliers", f64::from(inliers), ""),
         ("localize_max_rms", rms, "px"),
         ("matches", matches as f64, ""),
         ("mesh_tiles_changed", tiles_changed as f64, ""),
@@ -290,6 +298,7 @@ pub fn run_update(
         field: Some(field_tree.to_ref()),
         mesh: mesh_tree.as_ref().map(|(id, _)| id.to_ref()),
         change_masks: masks.iter().map(ObjectId::to_ref).collect(),
+        registrations,
         points: parent_version.points.clone(),
         job: Some(JobSpec {
             kind: "update".into(),
