@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 
 use serde_json::{Map, Value};
-use twinvault_schema::camera::{Matrix4, check_rigid, opengl_to_opencv};
+use twinvault_schema::camera::{Matrix4, check_rigid, opencv_to_opengl, opengl_to_opencv};
 use twinvault_schema::record::Intrinsics;
 
 use super::{CameraFrame, CameraSet};
@@ -301,26 +301,55 @@ fn read_document(path: &Path, doc: Map<String, Value>) -> Result<CameraSet> {
 /// OpenGL camera-to-world), naming each image `images/<file_name>`; with
 /// `reference` the reference poses are written where a frame has one.
 pub fn write(frames: &[CameraFrame], path: &Path, reference: bool) -> Result<()> {
-    use twinvault_schema::camera::opencv_to_opengl;
-    let frames: Vec<Value> = frames
+    let frames: Vec<Map<String, Value>> = frames
         .iter()
         .map(|f| {
-            let k = &f.intrinsics;
             let pose = match (reference, f.reference_pose) {
                 (true, Some(p)) => p,
                 _ => f.pose,
             };
-            serde_json::json!({
-                "file_path": format!("images/{}", f.file_name),
-                "camera_model": "OPENCV",
-                "w": k.width, "h": k.height,
-                "fl_x": k.fx, "fl_y": k.fy, "cx": k.cx, "cy": k.cy,
-                "k1": k.k1, "k2": k.k2, "p1": k.p1, "p2": k.p2,
-                "transform_matrix": opencv_to_opengl(&pose),
-            })
+            frame_json(&f.file_name, &f.intrinsics, &pose)
         })
         .collect();
-    let text = serde_json::to_string_pretty(&serde_json::json!({ "frames": frames }))
+    write_document(path, frames, Map::new())
+}
+
+/// One frame as [`write`] writes it: image `images/<file_name>`, OPENCV
+/// intrinsics `k`, and `c2w` (OpenCV axes) as an OpenGL `transform_matrix`.
+pub fn frame_json(file_name: &str, k: &Intrinsics, c2w: &Matrix4) -> Map<String, Value> {
+    use serde_json::json;
+    [
+        ("file_path", json!(format!("images/{file_name}"))),
+        ("camera_model", json!("OPENCV")),
+        ("w", json!(k.width)),
+        ("h", json!(k.height)),
+        ("fl_x", json!(k.fx)),
+        ("fl_y", json!(k.fy)),
+        ("cx", json!(k.cx)),
+        ("cy", json!(k.cy)),
+        ("k1", json!(k.k1)),
+        ("k2", json!(k.k2)),
+        ("p1", json!(k.p1)),
+        ("p2", json!(k.p2)),
+        ("transform_matrix", json!(opencv_to_opengl(c2w))),
+    ]
+    .into_iter()
+    .map(|(key, value)| (key.to_string(), value))
+    .collect()
+}
+
+/// Writes a `transforms.json` of `frames` (see [`frame_json`]) with the
+/// document-level keys of `extra`, pretty-printed.
+pub fn write_document(
+    path: &Path,
+    frames: Vec<Map<String, Value>>,
+    mut extra: Map<String, Value>,
+) -> Result<()> {
+    extra.insert(
+        "frames".into(),
+        Value::Array(frames.into_iter().map(Value::Object).collect()),
+    );
+    let text = serde_json::to_string_pretty(&Value::Object(extra))
         .map_err(|e| IngestError::invalid(path, "document", e.to_string()))?;
     std::fs::write(path, text).map_err(|e| IngestError::io(path, e))
 }

@@ -59,7 +59,7 @@ use defects::{EpochDefects, Plans};
 use light::Lighting;
 
 pub use defects::DefectClass;
-pub use npy::{npy_f32, read_npy_f32};
+pub use npy::{npy_f32, npy_f32_shaped, read_npy_f32, read_npy_f32_shaped};
 pub use records::{DefectRecord, DefectsFile};
 
 /// Which asset to synthesise.

@@ -1,12 +1,27 @@
-//! The NumPy `.npy` v1.0 format for float32 images: magic `\x93NUMPY`, version
+//! The NumPy `.npy` v1.0 format for float32 arrays: magic `\x93NUMPY`, version
 //! 1.0, a little-endian u16 header length, a Python dict literal padded with
 //! spaces and a newline so the data starts on a 64-byte boundary, then the data
 //! in C order. Written by hand because it is 20 lines and needs no crate.
 
 /// The bytes of an `h × w` little-endian float32 array.
 pub fn npy_f32(data: &[f32], h: usize, w: usize) -> Vec<u8> {
-    assert_eq!(data.len(), h * w, "npy data does not match its shape");
-    let dict = format!("{{'descr': '<f4', 'fortran_order': False, 'shape': ({h}, {w}), }}");
+    npy_f32_shaped(data, &[h, w])
+}
+
+/// The bytes of a little-endian float32 array of any `shape`, C order.
+pub fn npy_f32_shaped(data: &[f32], shape: &[usize]) -> Vec<u8> {
+    assert_eq!(
+        data.len(),
+        shape.iter().product::<usize>(),
+        "npy data does not match its shape"
+    );
+    // Python writes a 1-tuple as `(n,)`.
+    let dims: Vec<String> = shape.iter().map(usize::to_string).collect();
+    let tuple = match dims.len() {
+        1 => format!("{},", dims[0]),
+        _ => dims.join(", "),
+    };
+    let dict = format!("{{'descr': '<f4', 'fortran_order': False, 'shape': ({tuple}), }}");
     // 6 magic + 2 version + 2 length bytes, the dict, then padding and '\n'.
     let unpadded = 10 + dict.len() + 1;
     let pad = (64 - unpadded % 64) % 64;
@@ -24,6 +39,16 @@ pub fn npy_f32(data: &[f32], h: usize, w: usize) -> Vec<u8> {
 /// Reads what [`npy_f32`] writes: `(h, w, data)` of a 2-D little-endian
 /// float32 C-order array, or why the bytes are not one.
 pub fn read_npy_f32(bytes: &[u8]) -> std::result::Result<(usize, usize, Vec<f32>), String> {
+    let (shape, data) = read_npy_f32_shaped(bytes)?;
+    let [h, w] = shape[..] else {
+        return Err(format!("shape {shape:?} is not 2-D"));
+    };
+    Ok((h, w, data))
+}
+
+/// Reads what [`npy_f32_shaped`] writes: `(shape, data)` of a little-endian
+/// float32 C-order array, or why the bytes are not one.
+pub fn read_npy_f32_shaped(bytes: &[u8]) -> std::result::Result<(Vec<usize>, Vec<f32>), String> {
     if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {
         return Err("not a .npy file (no \\x93NUMPY magic)".into());
     }
@@ -50,20 +75,18 @@ pub fn read_npy_f32(bytes: &[u8]) -> std::result::Result<(usize, usize, Vec<f32>
                 .map_err(|_| format!("shape entry {s:?} is not a number"))
         })
         .collect::<std::result::Result<_, _>>()?;
-    let [h, w] = shape[..] else {
-        return Err(format!("shape {shape:?} is not 2-D"));
-    };
     let data: Vec<f32> = bytes[10 + hlen..]
         .chunks_exact(4)
         .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
         .collect();
-    if data.len() != h * w || !(bytes.len() - 10 - hlen).is_multiple_of(4) {
+    if data.len() != shape.iter().product::<usize>() || !(bytes.len() - 10 - hlen).is_multiple_of(4)
+    {
         return Err(format!(
-            "{} data bytes for shape ({h}, {w})",
+            "{} data bytes for shape {shape:?}",
             bytes.len() - 10 - hlen
         ));
     }
-    Ok((h, w, data))
+    Ok((shape, data))
 }
 
 #[cfg(test)]
@@ -83,6 +106,25 @@ mod tests {
                 .contains("data bytes")
         );
         assert!(read_npy_f32(b"PNG").unwrap_err().contains("magic"));
+    }
+
+    #[test]
+    fn three_and_one_dimensional_arrays_read_back() {
+        let data: Vec<f32> = (0..12).map(|v| v as f32).collect();
+        let bytes = npy_f32_shaped(&data, &[2, 2, 3]);
+        assert_eq!(read_npy_f32_shaped(&bytes).unwrap(), (vec![2, 2, 3], data));
+        assert!(read_npy_f32(&bytes).unwrap_err().contains("not 2-D"));
+        let one = npy_f32_shaped(&[1.0, 2.0], &[2]);
+        let hlen = u16::from_le_bytes([one[8], one[9]]) as usize;
+        assert!(
+            std::str::from_utf8(&one[10..10 + hlen])
+                .unwrap()
+                .contains("'shape': (2,)")
+        );
+        assert_eq!(
+            read_npy_f32_shaped(&one).unwrap(),
+            (vec![2], vec![1.0, 2.0])
+        );
     }
 
     #[test]
