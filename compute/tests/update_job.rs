@@ -8,7 +8,7 @@ use std::sync::atomic::AtomicBool;
 use twinvault_compute::ComputeError;
 use twinvault_compute::jobs::*;
 use twinvault_schema::ObjectId;
-use twinvault_schema::record::{AssetKind, FieldTree};
+use twinvault_schema::record::{AssetKind, ChangeMask, FieldTree};
 use twinvault_store::RefKind;
 use twinvault_store::Store;
 use twinvault_store::bricks::changed_bricks;
@@ -37,13 +37,17 @@ fn an_update_commits_a_child_that_shares_untouched_bricks_and_replays_to_itself(
     assert_eq!(v.parents, vec![parent.to_ref()]);
     assert_eq!(v.job.as_ref().unwrap().kind, "update");
     assert_eq!(v.change_masks.len(), r.images.len());
-    for m in &v.change_masks {
-        let png = store
-            .objects()
-            .get(&ObjectId::from_ref(Some(m)).unwrap().unwrap())
-            .unwrap();
-        assert_eq!(&png[1..4], b"PNG");
+    for (m, name) in v.change_masks.iter().zip(&r.images) {
+        let id = ObjectId::from_ref(Some(m)).unwrap().unwrap();
+        let mask: ChangeMask = store.objects().get_record(&id).unwrap();
+        assert_eq!(
+            (&mask.image_file, mask.width, mask.height),
+            (name, 160, 120)
+        );
+        let png = ObjectId::from_ref(mask.png.as_ref()).unwrap().unwrap();
+        assert_eq!(&store.objects().get(&png).unwrap()[1..4], b"PNG");
     }
+    assert!(store.fsck().unwrap().is_clean());
     // Registration is kept per image, in the masks' order, near the truth.
     assert_eq!(v.registrations.len(), v.change_masks.len());
     let epoch = store.epoch("br", wall::DATE).unwrap().1;

@@ -73,7 +73,7 @@ pub enum Command {
     Fsck,
     /// Free objects nothing reaches.
     Gc(GcArgs),
-    /// Export history tables.
+    /// Export history tables, a mesh, or what `update` registered per image.
     #[command(subcommand)]
     Export(ExportCommand),
     /// Party keys and version signatures.
@@ -264,6 +264,30 @@ pub enum ExportCommand {
         #[arg(long)]
         out: PathBuf,
     },
+    /// The refined poses of a version made by `update` as transforms.json, with
+    /// the prior and the registration figures per frame; the images in images/ beside it.
+    Poses(RegisteredExportArgs),
+    /// X̂ per image of a version made by `update`: <image stem>.npy (H×W×3 float32
+    /// world coordinates, NaN where the twin shows nothing) and a false-colour .png.
+    Coords(RegisteredExportArgs),
+    /// The change masks of a version made by `update`: <image stem>.png, 255 = changed.
+    Masks(RegisteredExportArgs),
+}
+
+/// Which version made by `update` to export, and where to.
+#[derive(Debug, Args)]
+pub struct RegisteredExportArgs {
+    #[arg(long)]
+    pub asset: String,
+    /// A ref, tag, named version or version id (default: main).
+    #[arg(long, conflicts_with = "epoch")]
+    pub version: Option<String>,
+    /// Instead of --version: the newest update on main that absorbed this epoch (YYYY-MM-DD).
+    #[arg(long)]
+    pub epoch: Option<String>,
+    /// poses: the transforms.json file to write; coords and masks: the folder (created).
+    #[arg(long)]
+    pub out: PathBuf,
 }
 
 #[derive(Debug, Subcommand)]

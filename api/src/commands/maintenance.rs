@@ -79,6 +79,9 @@ pub(crate) fn export(store: &Store, cmd: &ExportCommand, out: Output) -> anyhow:
                 |_| format!("{} triangles of {} -> {}", mesh.triangles.len(), id.short(), path.display()),
             )
         }
+        ExportCommand::Poses(args) => super::registered::poses(store, args, out),
+        ExportCommand::Coords(args) => super::registered::coords(store, args, out),
+        ExportCommand::Masks(args) => super::registered::masks(store, args, out),
         ExportCommand::Parquet { out: dir } => {
             let tables = store.export_parquet(dir)?;
             out.emit(&tables, |tables| {

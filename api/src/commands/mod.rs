@@ -7,6 +7,7 @@ mod history;
 mod ingest;
 mod maintenance;
 mod reconstruct;
+mod registered;
 pub(crate) mod report;
 mod serve;
 mod synth;

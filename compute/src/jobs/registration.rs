@@ -5,7 +5,7 @@
 
 use twinvault_schema::ObjectId;
 use twinvault_schema::camera::{Matrix4, pose_matrix, pose_record};
-use twinvault_schema::record::{ImageRegistration, TwinVersion};
+use twinvault_schema::record::{ChangeMask, ImageRegistration, TwinVersion};
 use twinvault_store::Store;
 
 use super::stored::read_field;
@@ -159,10 +159,20 @@ impl RegisteredVersion {
         self.version
             .change_masks
             .iter()
-            .map(|m| {
-                let id = ObjectId::from_ref(Some(m))?
-                    .ok_or_else(|| ComputeError::invalid("change mask", "has an empty hash"))?;
-                Ok(store.objects().get(&id)?)
+            .zip(&self.version.registrations)
+            .map(|(m, r)| {
+                let what = || format!("{}: its change mask", self.what(r));
+                let empty = || ComputeError::invalid(what(), "has an empty hash");
+                let id = ObjectId::from_ref(Some(m))?.ok_or_else(empty)?;
+                let mask: ChangeMask = store.objects().get_record(&id)?;
+                if mask.image_file != r.file_name {
+                    return Err(ComputeError::invalid(
+                        what(),
+                        format!("is of image {:?}", mask.image_file),
+                    ));
+                }
+                let png = ObjectId::from_ref(mask.png.as_ref())?.ok_or_else(empty)?;
+                Ok(store.objects().get(&png)?)
             })
             .collect()
     }

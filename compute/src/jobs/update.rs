@@ -10,7 +10,7 @@ use std::time::Instant;
 
 use serde::Serialize;
 use twinvault_schema::record::MeshTree;
-use twinvault_schema::record::{FieldTree, JobSpec, Metric, Parameter, TwinVersion};
+use twinvault_schema::record::{ChangeMask, FieldTree, JobSpec, Metric, Parameter, TwinVersion};
 use twinvault_schema::{Mesh, ObjectId};
 use twinvault_store::bricks::changed_bricks;
 use twinvault_store::tiles::{changed_tiles, read_mesh, write_mesh};
@@ -248,11 +248,18 @@ pub fn run_update(
     };
     let mut masks = Vec::with_capacity(evidence.len());
     let mut changed_fraction = Vec::with_capacity(evidence.len());
-    for (v, e) in views.iter().zip(&evidence) {
+    for ((v, e), name) in views.iter().zip(&evidence).zip(&epoch.file_names) {
         let c = &v.camera;
         let png = encode_mask_png(&e.change.mask, c.width, c.height)
             .map_err(|r| ComputeError::invalid("change mask", r))?;
-        masks.push(store.objects().put(&png)?);
+        // The record the schema and fsck expect, naming its image; the PNG beside it.
+        let record = ChangeMask {
+            image_file: name.clone(),
+            width: c.width as u32,
+            height: c.height as u32,
+            png: Some(store.objects().put(&png)?.to_ref()),
+        };
+        masks.push(store.objects().put_record(&record)?);
         let set = e.change.mask.iter().filter(|m| **m).count();
         changed_fraction.push(set as f64 / e.change.mask.len().max(1) as f64);
     }
