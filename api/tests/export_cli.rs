@@ -36,6 +36,14 @@ fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
+/// `export KIND --asset ASSET PICK… --out OUT`.
+fn export_args<'a>(kind: &'a str, asset: &'a str, pick: &[&'a str], out: &'a str) -> Vec<&'a str> {
+    let mut args = vec!["export", kind, "--asset", asset];
+    args.extend_from_slice(pick);
+    args.extend(["--out", out]);
+    args
+}
+
 /// Versions and refs of the asset: what an export must leave as it was.
 fn history(store: &Path) -> (Vec<String>, Vec<String>) {
     let store = Store::open(store).unwrap();
@@ -69,10 +77,7 @@ fn poses_coords_and_masks_of_an_update_are_written_per_image() {
 
     // Poses: a transforms.json the project's reader takes back, same order.
     let json = out.path().join("poses/transforms.json");
-    let report = ok_json(
-        store,
-        &["export", "poses", "--asset", ASSET, "--out", s(&json)],
-    );
+    let report = ok_json(store, &export_args("poses", ASSET, &[], s(&json)));
     assert_eq!(report["version"], version.as_str());
     let set = transforms::read(&json).unwrap();
     assert_eq!(set.frames.len(), names.len());
@@ -103,16 +108,7 @@ fn poses_coords_and_masks_of_an_update_are_written_per_image() {
     let coords = out.path().join("coords");
     let report = ok_json(
         store,
-        &[
-            "export",
-            "coords",
-            "--asset",
-            ASSET,
-            "--epoch",
-            wall::DATE,
-            "--out",
-            s(&coords),
-        ],
+        &export_args("coords", ASSET, &["--epoch", wall::DATE], s(&coords)),
     );
     assert_eq!(report["version"], version.as_str());
     for (k, name) in names.iter().enumerate() {
@@ -155,16 +151,7 @@ fn poses_coords_and_masks_of_an_update_are_written_per_image() {
     let mask_dir = out.path().join("masks");
     ok_json(
         store,
-        &[
-            "export",
-            "masks",
-            "--asset",
-            ASSET,
-            "--version",
-            &version,
-            "--out",
-            s(&mask_dir),
-        ],
+        &export_args("masks", ASSET, &["--version", &version], s(&mask_dir)),
     );
     for (name, stored) in names.iter().zip(&masks) {
         let path = mask_dir.join(format!("{name}.png"));
@@ -182,63 +169,25 @@ fn poses_coords_and_masks_of_an_update_are_written_per_image() {
     let parent = hex::encode(parent);
     fails(
         store,
-        &[
-            "export",
-            "masks",
-            "--asset",
-            ASSET,
-            "--version",
-            &parent,
-            "--out",
-            s(&mask_dir),
-        ],
+        &export_args("masks", ASSET, &["--version", &parent], s(&mask_dir)),
         "no image registrations",
     );
+    fails(store, &export_args("poses", "nope", &[], s(&json)), "nope");
     fails(
         store,
-        &["export", "poses", "--asset", "nope", "--out", s(&json)],
-        "nope",
-    );
-    fails(
-        store,
-        &[
-            "export",
-            "coords",
-            "--asset",
-            ASSET,
-            "--version",
-            "v9",
-            "--out",
-            s(&coords),
-        ],
+        &export_args("coords", ASSET, &["--version", "v9"], s(&coords)),
         "v9",
     );
     fails(
         store,
-        &[
-            "export",
-            "coords",
-            "--asset",
-            ASSET,
-            "--epoch",
-            "2031-01-01",
-            "--out",
-            s(&coords),
-        ],
+        &export_args("coords", ASSET, &["--epoch", "2031-01-01"], s(&coords)),
         "2031-01-01",
     );
     let blocked = out.path().join("a-file");
     std::fs::write(&blocked, b"x").unwrap();
     fails(
         store,
-        &[
-            "export",
-            "masks",
-            "--asset",
-            ASSET,
-            "--out",
-            s(&blocked.join("masks")),
-        ],
+        &export_args("masks", ASSET, &[], s(&blocked.join("masks"))),
         "cannot create",
     );
     assert_eq!(history(store), before);
