@@ -7,7 +7,7 @@ use std::process::Output;
 mod cli_support;
 use cli_support::{ok_json, twinvault};
 
-use twinvault_compute::jobs::epoch::load_epoch;
+use twinvault_compute::jobs::epoch::{StartPose, load_epoch};
 use twinvault_compute::jobs::load_version_field;
 use twinvault_compute::metrics::psnr;
 use twinvault_compute::reconstruct::render_view;
@@ -111,7 +111,9 @@ fn reconstruct_then_render_and_export_the_version() {
             .collect();
         assert_eq!(field.field.dims().map(|d| d as u64).to_vec(), dims);
         // The same views the job trained on, as it loads them.
-        let views = load_epoch(&opened, ASSET, DATE, None).unwrap().views;
+        let views = load_epoch(&opened, ASSET, DATE, None, StartPose::Best)
+            .unwrap()
+            .views;
         let sum: f64 = views
             .iter()
             .map(|v| psnr(&render_view(&field, &v.camera).image, &v.image).min(100.0))

@@ -15,7 +15,7 @@ use twinvault_store::bricks::changed_bricks;
 use twinvault_store::tiles::read_mesh;
 
 mod wall;
-use wall::{store_with_new_epoch, true_cameras, update_job};
+use wall::{another_wall, store_with_epoch_of, store_with_new_epoch, true_cameras, update_job};
 
 fn tree(store: &Store, hex: &str) -> FieldTree {
     let id = hex.parse::<ObjectId>().unwrap();
@@ -173,6 +173,18 @@ fn a_prior_two_metres_off_is_not_registered_and_nothing_is_stored() {
         "{text}"
     );
     assert_eq!(store.get_ref("br", RefKind::Branch, "main").unwrap(), head);
+}
+
+#[test]
+fn an_epoch_of_another_structure_is_not_registered_and_nothing_is_stored() {
+    let (_dir, store) = store_with_epoch_of(0.05, &another_wall());
+    let head = store.get_ref("br", RefKind::Branch, "main").unwrap();
+    let err = run_update(&store, &update_job(None), &mut |_| {}).unwrap_err();
+    assert!(matches!(err, ComputeError::NotRegistered { .. }), "{err}");
+    let text = format!("{err}: {}", std::error::Error::source(&err).unwrap());
+    assert!(text.contains("needed"), "{text}");
+    assert_eq!(store.get_ref("br", RefKind::Branch, "main").unwrap(), head);
+    assert_eq!(store.log("br", "main", usize::MAX).unwrap().len(), 1);
 }
 
 #[test]

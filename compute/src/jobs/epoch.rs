@@ -24,6 +24,17 @@ pub struct EpochViews {
     pub views: Vec<InputView>,
 }
 
+/// Which of an image's poses a job starts from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StartPose {
+    /// The survey-grade reference pose where one was given, else the prior:
+    /// the best camera known, what a reconstruction trains on.
+    Best,
+    /// The GPS/IMU-like prior: what localization must refine, never the
+    /// reference it is scored against.
+    Prior,
+}
+
 /// Indices of `n` frames spread evenly over `total`, first and last included.
 pub fn spread(total: usize, n: usize) -> Vec<usize> {
     if n <= 1 {
@@ -34,13 +45,14 @@ pub fn spread(total: usize, n: usize) -> Vec<usize> {
         .collect()
 }
 
-/// Loads `views` frames (all when `None`) of `asset`'s epoch on `date`; the
-/// reference pose of a frame wins over its prior.
+/// Loads `views` frames (all when `None`) of `asset`'s epoch on `date`, each
+/// at the pose `start` picks.
 pub fn load_epoch(
     store: &Store,
     asset: &str,
     date: &str,
     views: Option<usize>,
+    start: StartPose,
 ) -> Result<EpochViews> {
     let (epoch_id, epoch) = store.epoch(asset, date)?;
     let valid_time =
@@ -90,10 +102,13 @@ pub fn load_epoch(
                 ),
             ));
         }
-        let pose = image
+        let reference = image
             .reference_pose
             .as_ref()
+            .filter(|_| start == StartPose::Best);
+        let pose = reference
             .or(image.pose_prior.as_ref())
+            .or(image.reference_pose.as_ref())
             .and_then(pose_matrix)
             .ok_or_else(|| bad("pose", "has neither a reference pose nor a prior".into()))?;
         let camera = camera(&k, &pose).map_err(|e| bad("camera", e))?;

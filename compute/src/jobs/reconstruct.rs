@@ -12,7 +12,7 @@ use twinvault_schema::{Mesh, ObjectId};
 use twinvault_store::tiles::write_mesh;
 use twinvault_store::{NewVersion, RefKind, Store};
 
-use super::epoch::{load_epoch, reference_bounds};
+use super::epoch::{StartPose, load_epoch, reference_bounds};
 use super::stored::{BRICK_SIZE, write_field};
 use crate::field::{TrainError, TrainProgress, TrainedField};
 use crate::metrics::psnr;
@@ -91,7 +91,7 @@ pub fn run_reconstruct(
     progress: &mut dyn FnMut(TrainProgress),
 ) -> Result<JobReport> {
     let asset = store.asset(job.asset)?;
-    let epoch = load_epoch(store, job.asset, job.epoch, job.views)?;
+    let epoch = load_epoch(store, job.asset, job.epoch, job.views, StartPose::Best)?;
     let bounds = match job.bounds {
         Some(b) => b,
         None => reference_bounds(store, job.asset, BOUNDS_MARGIN)?

@@ -16,7 +16,7 @@ use twinvault_store::bricks::changed_bricks;
 use twinvault_store::tiles::{changed_tiles, read_mesh, write_mesh};
 use twinvault_store::{NewVersion, RefKind, Store};
 
-use super::epoch::{EpochViews, load_epoch};
+use super::epoch::{EpochViews, StartPose, load_epoch};
 use super::reconstruct::{MESH_TILE_M, MetricValue, check_cancel};
 use super::registration::{registration_record, twin_view};
 use super::stored::{BRICK_SIZE, read_field, write_field};
@@ -120,7 +120,7 @@ pub fn run_update(
     };
     let parent_tree = ObjectId::from_ref(parent_version.field.as_ref())?.ok_or_else(no_twin)?;
     let parent = read_field(store.objects(), &parent_tree)?;
-    let epoch = load_epoch(store, job.asset, job.epoch, job.views)?;
+    let epoch = load_epoch(store, job.asset, job.epoch, job.views, StartPose::Prior)?;
     let o = &job.options;
     if o.update.brick_size != BRICK_SIZE {
         return Err(ComputeError::invalid(

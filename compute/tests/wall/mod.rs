@@ -26,6 +26,16 @@ const SIZE: (usize, usize) = (160, 120);
 /// A 4 × 4 m wall facing −z at z = 1.5 m with a multi-scale texture; inside
 /// the dent's square its face sits `dent` metres further back, darker.
 fn wall(dent: f32) -> TrainedField {
+    textured_wall(dent, 0.0)
+}
+
+/// Another structure: the same flat wall under a pattern that no pose of the
+/// twin's own pattern reproduces (its texture sampled `37.3` m away).
+pub fn another_wall() -> TrainedField {
+    textured_wall(0.0, 37.3)
+}
+
+fn textured_wall(dent: f32, texture_offset: f32) -> TrainedField {
     let mut field = VoxelField::empty([40, 40, 24], [0.0; 3], 0.1, 1e-4);
     let logit = |c: f32| (c / (1.0 - c)).ln();
     for z in 0..24 {
@@ -36,7 +46,8 @@ fn wall(dent: f32) -> TrainedField {
                 let in_dent = (2.0..2.8).contains(&p[0]) && (2.0..2.8).contains(&p[1]);
                 let face = if in_dent { 1.5 + dent } else { 1.5 };
                 let solid = p[2] >= face && p[2] <= face + 0.4;
-                let t = 0.25 * value_noise(p[0], p[1], 0.3) + 0.12 * value_noise(p[0], p[1], 0.12);
+                let (tx, ty) = (p[0] + texture_offset, p[1] + texture_offset);
+                let t = 0.25 * value_noise(tx, ty, 0.3) + 0.12 * value_noise(tx, ty, 0.12);
                 let grey = if in_dent && dent > 0.0 {
                     0.3 + 0.5 * t
                 } else {
@@ -104,6 +115,12 @@ pub fn true_cameras() -> Vec<PinholeCamera> {
 /// A store whose `main` holds the flat wall, and an epoch of the dented wall
 /// seen from three cameras whose priors are `offset` metres off sideways.
 pub fn store_with_new_epoch(offset: f64, dent: f32) -> (tempfile::TempDir, Store) {
+    store_with_epoch_of(offset, &wall(dent))
+}
+
+/// The flat wall on `main`, and an epoch of `shown` from the true cameras,
+/// each image with its reference pose and a prior `offset` metres off.
+pub fn store_with_epoch_of(offset: f64, shown: &TrainedField) -> (tempfile::TempDir, Store) {
     let dir = tempfile::tempdir().unwrap();
     let store = Store::init(dir.path()).unwrap();
     let asset = store
@@ -133,10 +150,9 @@ pub fn store_with_new_epoch(offset: f64, dent: f32) -> (tempfile::TempDir, Store
             actor: "test",
         })
         .unwrap();
-    let truth = wall(dent);
     let mut images = Vec::new();
     for (k, true_camera) in true_cameras().into_iter().enumerate() {
-        let png = encode_png(&render_view(&truth, &true_camera).image).unwrap();
+        let png = encode_png(&render_view(shown, &true_camera).image).unwrap();
         let blob = store.objects().put(&png).unwrap();
         let mut prior = true_camera;
         prior.c2w[0][3] += offset;
@@ -153,6 +169,9 @@ pub fn store_with_new_epoch(offset: f64, dent: f32) -> (tempfile::TempDir, Store
                 ..Default::default()
             }),
             pose_prior: Some(pose_record(&prior.c2w)),
+            // As ingest stores a survey pose given beside the priors: the job
+            // must start from the prior, not from this.
+            reference_pose: Some(pose_record(&true_camera.c2w)),
             ..Default::default()
         };
         images.push(store.objects().put_record(&record).unwrap().to_ref());
