@@ -15,6 +15,20 @@ fn small_field() -> (VoxelField, Background) {
     (f, bg)
 }
 
+/// A ray across `small_field`'s box, marched to the end (no early stop).
+fn diagonal_ray() -> (Ray, RenderSettings) {
+    let ray = Ray {
+        origin: [-0.5, 0.3, 0.2],
+        dir: normalise([1.0, 0.45, 0.6]),
+    };
+    let settings = RenderSettings {
+        step: 0.07,
+        near: 0.0,
+        min_transmittance: 0.0,
+    };
+    (ray, settings)
+}
+
 fn loss(f: &VoxelField, bg: &Background, ray: &Ray, s: &RenderSettings, g: &RayGradient) -> f32 {
     let mut scratch = RayScratch::default();
     let o = render_ray(f, bg, None, ray, s, 0.3, &mut scratch);
@@ -28,15 +42,7 @@ fn loss(f: &VoxelField, bg: &Background, ray: &Ray, s: &RenderSettings, g: &RayG
 #[test]
 fn analytic_gradients_match_finite_differences() {
     let (field, bg) = small_field();
-    let ray = Ray {
-        origin: [-0.5, 0.3, 0.2],
-        dir: normalise([1.0, 0.45, 0.6]),
-    };
-    let s = RenderSettings {
-        step: 0.07,
-        near: 0.0,
-        min_transmittance: 0.0,
-    };
+    let (ray, s) = diagonal_ray();
     let g = RayGradient {
         rgb: [0.7, -0.4, 0.2],
         aux: 0.5,
@@ -83,15 +89,7 @@ fn analytic_gradients_match_finite_differences() {
 #[test]
 fn distortion_gradient_matches_finite_differences() {
     let (field, bg) = small_field();
-    let ray = Ray {
-        origin: [-0.5, 0.3, 0.2],
-        dir: normalise([1.0, 0.45, 0.6]),
-    };
-    let s = RenderSettings {
-        step: 0.07,
-        near: 0.0,
-        min_transmittance: 0.0,
-    };
+    let (ray, s) = diagonal_ray();
     let weight = 100.0;
     let g = RayGradient {
         distortion: weight,
