@@ -1,11 +1,12 @@
 //! The crash test: a child process commits versions in a loop and is SIGKILLed at
 //! a random moment; then the store must pass `fsck` and hold every commit the child
-//! reported done. The child prints `committed <id>` only after `commit` returned,
-//! i.e. after the sled flush.
+//! reported done. The child prints `ready` once its store is open and
+//! `committed <id>` only after `commit` returned, i.e. after the sled flush.
 
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
@@ -33,6 +34,7 @@ pub fn child(dir: &Path, seed: u64) -> anyhow::Result<()> {
     let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
     let mut grid = deck_field(32, seed);
     let stdout = std::io::stdout();
+    writeln!(stdout.lock(), "ready")?;
     loop {
         // Damage a few voxels so each version writes a few new bricks.
         for _ in 0..rng.gen_range(1..4) {
@@ -114,28 +116,28 @@ pub fn run_rounds(
             .spawn()
             .with_context(|| format!("starting {}", exe.display()))?;
         let stdout = child.stdout.take().context("child stdout")?;
+        let (ready_tx, ready_rx) = mpsc::channel();
         let reader = std::thread::spawn(move || {
-            BufReader::new(stdout)
-                .lines()
-                .map_while(Result::ok)
-                .filter_map(|l| {
-                    l.strip_prefix("committed ")
-                        .and_then(|id| id.parse::<ObjectId>().ok())
-                })
-                .collect::<Vec<_>>()
-        });
-        // Kill at a random moment: during open, mid-commit, between commits.
-        let deadline = Instant::now() + Duration::from_millis(rng.gen_range(20..250));
-        while Instant::now() < deadline {
-            if let Some(status) = child.try_wait()? {
-                let mut err = String::new();
-                if let Some(mut e) = child.stderr.take() {
-                    std::io::Read::read_to_string(&mut e, &mut err)?;
+            let mut ids = Vec::new();
+            for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+                if line == "ready" {
+                    let _ = ready_tx.send(());
+                } else if let Some(id) = line.strip_prefix("committed ") {
+                    ids.extend(id.parse::<ObjectId>().ok());
                 }
-                bail!("crash child exited by itself ({status}): {}", err.trim());
             }
-            std::thread::sleep(Duration::from_millis(2));
-        }
+            ids
+        });
+        // Kill at a random moment: a quarter of the rounds during open, the
+        // rest once the store is open (mid-commit or between commits), so a
+        // slow or loaded machine still kills commits in flight.
+        let delay = Duration::from_millis(rng.gen_range(20..250));
+        let from = if rng.gen_bool(0.25) {
+            Instant::now()
+        } else {
+            wait_until_ready(&mut child, &ready_rx)?
+        };
+        sleep_watching(&mut child, from + delay)?;
         child.kill()?;
         child.wait()?;
         let ids = reader
@@ -178,4 +180,36 @@ pub fn run_rounds(
         progress(round + 1);
     }
     Ok(report)
+}
+
+/// The moment the child said it had opened its store.
+fn wait_until_ready(child: &mut Child, ready: &mpsc::Receiver<()>) -> anyhow::Result<Instant> {
+    let give_up = Instant::now() + Duration::from_secs(60);
+    while Instant::now() < give_up {
+        if ready.recv_timeout(Duration::from_millis(2)).is_ok() {
+            return Ok(Instant::now());
+        }
+        check_running(child)?;
+    }
+    bail!("crash child did not open its store within 60 s");
+}
+
+/// Sleeps until `deadline`, failing if the child exits by itself meanwhile.
+fn sleep_watching(child: &mut Child, deadline: Instant) -> anyhow::Result<()> {
+    while Instant::now() < deadline {
+        check_running(child)?;
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    Ok(())
+}
+
+fn check_running(child: &mut Child) -> anyhow::Result<()> {
+    if let Some(status) = child.try_wait()? {
+        let mut err = String::new();
+        if let Some(mut e) = child.stderr.take() {
+            std::io::Read::read_to_string(&mut e, &mut err)?;
+        }
+        bail!("crash child exited by itself ({status}): {}", err.trim());
+    }
+    Ok(())
 }
