@@ -46,6 +46,12 @@ pub enum ComputeError {
     NonFinite(String),
     #[error("the job was cancelled; nothing was stored")]
     Cancelled,
+    #[error(
+        "no GPU adapter found ({tried}); to run without a GPU install Mesa's lavapipe CPU Vulkan driver (Debian: apt-get install mesa-vulkan-drivers, as tools/setup.sh does)"
+    )]
+    NoGpuAdapter { tried: String },
+    #[error("GPU: {0}")]
+    Gpu(String),
 }
 
 impl ComputeError {

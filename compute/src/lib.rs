@@ -10,7 +10,8 @@
 //! pixels' scene coordinates; `update` re-fits only the field bricks a change
 //! touches (equation 18); `fusion` stitches the re-fitted surface into its
 //! parent by screened Poisson, rewriting only the touched mesh tiles. `jobs`
-//! load records, call them and commit a version.
+//! load records, call them and commit a version. With the `gpu` feature,
+//! `gpu` renders and trains the field with WGSL compute shaders on `wgpu`.
 //!
 //! ```
 //! use twinvault_compute::freq::{EnhanceConfig, ImageF32, enhance};
@@ -27,6 +28,8 @@ mod error;
 pub mod field;
 pub mod freq;
 pub mod fusion;
+#[cfg(feature = "gpu")]
+pub mod gpu;
 pub mod inputs;
 pub mod jobs;
 pub mod localize;

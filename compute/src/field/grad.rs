@@ -103,6 +103,13 @@ impl GradBuf {
     }
 }
 
+/// Adam's decay rates and epsilon, shared with the GPU path's step.
+pub const ADAM_BETA1: f32 = 0.9;
+pub const ADAM_BETA2: f32 = 0.99;
+/// A tiny epsilon: density gradients start near 1e-10 (softplus at a low
+/// initial opacity), and a larger one would freeze them.
+pub const ADAM_EPSILON: f32 = 1e-15;
+
 /// Adam's moments for every parameter; updates are applied to touched voxels only.
 #[derive(Debug)]
 pub struct SparseAdam {
@@ -122,8 +129,8 @@ impl SparseAdam {
         Self {
             lr_density,
             lr_colour,
-            beta1: 0.9,
-            beta2: 0.99,
+            beta1: ADAM_BETA1,
+            beta2: ADAM_BETA2,
             m: vec![0.0; params],
             v: vec![0.0; params],
             bg_m: vec![0.0; bg_params],
@@ -144,9 +151,7 @@ impl SparseAdam {
             }
             *m = b1 * *m + (1.0 - b1) * g;
             *v = b2 * *v + (1.0 - b2) * g * g;
-            // A tiny epsilon: density gradients start near 1e-10 (softplus at a low
-            // initial opacity), and a larger one would freeze them.
-            *p -= lr * (*m / c1) / ((*v / c2).sqrt() + 1e-15);
+            *p -= lr * (*m / c1) / ((*v / c2).sqrt() + ADAM_EPSILON);
         };
         for &vox in &grads.touched {
             let o = vox as usize * CHANNELS;

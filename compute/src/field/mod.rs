@@ -17,7 +17,7 @@ mod train;
 
 pub use background::{BG_CHANNELS, Background};
 pub use camera::{PinholeCamera, Ray};
-pub use grad::{GradBuf, SparseAdam};
+pub use grad::{ADAM_BETA1, ADAM_BETA2, ADAM_EPSILON, GradBuf, SparseAdam};
 pub use grid::{AUX, CHANNELS, Corners, DENSITY, VoxelField, ray_aabb, sigmoid, softplus};
 pub use occupancy::Occupancy;
 pub use priors::{GeometryPriors, LinePrior, PlanePrior};

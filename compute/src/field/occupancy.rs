@@ -7,10 +7,11 @@ use super::grid::{CHANNELS, DENSITY, VoxelField};
 #[derive(Clone, Debug, PartialEq)]
 pub struct Occupancy {
     block: usize,
-    dims: [usize; 3],
-    origin: [f32; 3],
-    inv_block_size: f32,
-    bits: Vec<bool>,
+    // Read by the GPU path, which uploads the same blocks.
+    pub(crate) dims: [usize; 3],
+    pub(crate) origin: [f32; 3],
+    pub(crate) inv_block_size: f32,
+    pub(crate) bits: Vec<bool>,
 }
 
 impl Occupancy {
