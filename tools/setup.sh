@@ -21,6 +21,10 @@ done
 # LanceDB's own build scripts (six lance crates run prost-build) need a system one.
 # Nothing else is needed: sled, zstd and the object store are pure crates.
 command -v protoc || { apt-get update && apt-get install -y protobuf-compiler; }
+# Mesa's lavapipe (a CPU Vulkan driver): the GPU path's checks run on it where no
+# GPU is (tests/gpu.rs of compute).
+ls /usr/share/vulkan/icd.d/lvp_icd.*.json >/dev/null 2>&1 ||
+  { apt-get update && apt-get install -y mesa-vulkan-drivers; }
 # DuckDB (PyPI) in a venv of its own, for the test that reads the Parquet exports
 # back with SQL (api/tests/compliance_duckdb.rs); headless Chromium for the report
 # screenshot is installed by tools/report-png.sh when it runs.
