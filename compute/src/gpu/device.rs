@@ -26,7 +26,9 @@ impl Gpu {
     /// by default), preferring a discrete GPU; a CPU driver such as Mesa's
     /// lavapipe is taken when it is the only one.
     pub fn new() -> Result<Self> {
-        let backends = wgpu::Backends::all().with_env();
+        // What `WGPU_BACKEND` names (all by default), of what this build has.
+        let backends =
+            wgpu::Backends::all().with_env() & wgpu::Instance::enabled_backend_features();
         let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
             backends,
             ..wgpu::InstanceDescriptor::new_without_display_handle()
