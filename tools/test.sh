@@ -12,7 +12,7 @@ start=$(date +%s)
 cargo fmt --all --check
 cargo clippy --workspace --all-targets --features twinvault-store/s3,twinvault-compute/gpu,twinvault-api/gpu -- -D warnings
 cargo test --workspace --features twinvault-store/object-store
-# The GPU path against the CPU one, on lavapipe where there is no GPU.
-# (the same features as above plus the GPU path, so only wgpu and compute rebuild).
+# The GPU path against the CPU one, on lavapipe where there is no GPU; the same
+# features as above plus the GPU path, so only wgpu and compute rebuild.
 cargo test --workspace --features twinvault-store/object-store,twinvault-compute/gpu --test gpu
 echo "tools/test.sh: all checks passed in $(( $(date +%s) - start )) s"

@@ -4,6 +4,8 @@
 
 mod api;
 mod diagnose;
+#[cfg(feature = "gpu")]
+mod gpu;
 mod history;
 mod latency;
 mod reconstruct;
@@ -76,7 +78,20 @@ pub fn run(cmd: &BenchCommand, out: Output) -> anyhow::Result<()> {
             };
             api::run(load, dir.as_deref(), out)
         }
+        BenchCommand::Gpu { size, rays, reps } => gpu_bench(*size, *rays, *reps, out),
     }
+}
+
+#[cfg(feature = "gpu")]
+fn gpu_bench(size: usize, rays: usize, reps: usize, out: Output) -> anyhow::Result<()> {
+    gpu::run(size, rays, reps, out)
+}
+
+#[cfg(not(feature = "gpu"))]
+fn gpu_bench(_size: usize, _rays: usize, _reps: usize, _out: Output) -> anyhow::Result<()> {
+    anyhow::bail!(
+        "this twinvault was built without the GPU path: build with `--features twinvault-api/gpu` (tools/bench.sh gpu does)"
+    )
 }
 
 /// A scratch folder under `dir` (made if missing), else under the system's

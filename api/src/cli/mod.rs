@@ -397,6 +397,19 @@ pub enum BenchCommand {
         #[arg(long)]
         dir: Option<PathBuf>,
     },
+    /// The field's render and training step on the GPU against the CPU (rayon);
+    /// needs a build with `--features twinvault-api/gpu`.
+    Gpu {
+        /// Voxels along each edge of the field.
+        #[arg(long, default_value_t = 160)]
+        size: usize,
+        /// Rays per render and per training batch.
+        #[arg(long, default_value_t = 65_536)]
+        rays: usize,
+        /// Timed repetitions of each (the median is reported).
+        #[arg(long, default_value_t = 5)]
+        reps: usize,
+    },
 }
 
 #[derive(Debug, Args)]
