@@ -179,13 +179,16 @@ fn scene(size: usize) -> (VoxelField, Background) {
         for y in 0..d[1] {
             for x in 0..d[0] {
                 let p = field.centre(x, y, z);
+                // Raw density 10 below the empty field's, away from the blobs: empty
+                // space as training leaves it, so occupancy skips it.
                 let density: f32 = blobs
                     .iter()
                     .map(|(c, r)| {
                         let d2: f32 = (0..3).map(|k| (p[k] - c[k]).powi(2)).sum();
-                        20.0 * (-d2 / (r * r)).exp()
+                        30.0 * (-d2 / (r * r)).exp()
                     })
-                    .sum();
+                    .sum::<f32>()
+                    - 10.0;
                 let o = field.voxel_index(x, y, z) * CHANNELS;
                 field.grid.data[o] = density;
                 for c in 0..4 {
