@@ -95,8 +95,10 @@ impl Default for TrainConfig {
                 lr_density: 0.5,
                 lr_colour: 0.1,
             },
+            // 0.15 over 0.1 on the quick 5-view scenes: F1@10cm 0.069 -> 0.091
+            // (bridge), 0.161 -> 0.206 (tunnel), in about half the time.
             fine: StageConfig {
-                voxel_size: 0.1,
+                voxel_size: 0.15,
                 iterations: 900,
                 rays_per_batch: 4096,
                 lr_density: 0.4,
