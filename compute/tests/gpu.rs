@@ -8,8 +8,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use twinvault_compute::field::{
-    Background, CHANNELS, GradBuf, Occupancy, Ray, RayGradient, RayOutput, RayScratch,
-    RenderSettings, SparseAdam, VoxelField, backward_ray, render_ray,
+    Background, CHANNELS, GradBuf, Occupancy, Ray, RayOutput, RayScratch, RenderSettings,
+    SparseAdam, VoxelField, render_ray,
 };
 use twinvault_compute::gpu::{AdamConfig, Gpu, GpuTrainer, Gradients, RayLoss, TrainRay};
 
@@ -149,27 +149,16 @@ fn cpu_gradients(
     let mut scratch = RayScratch::default();
     let mut loss = 0.0f64;
     for r in batch {
-        let out = render_ray(
+        loss += f64::from(LOSS.cpu_backward(
             field,
             background,
             occupancy,
-            &r.ray,
             &s,
-            r.offset,
+            r,
+            scale,
             &mut scratch,
-        );
-        let d: [f32; 3] = [0, 1, 2].map(|c| out.rgb[c] - r.rgb[c]);
-        let da = out.aux - r.aux;
-        loss += f64::from(d.iter().map(|x| x * x).sum::<f32>() + LOSS.aux_weight * da * da);
-        let g = RayGradient {
-            rgb: d.map(|x| 2.0 * x * scale),
-            aux: 2.0 * LOSS.aux_weight * da * scale,
-            sparsity: LOSS.sparsity * scale,
-            near_penalty: LOSS.near_penalty * scale,
-            near_penalty_reach: LOSS.near_penalty_reach,
-            ..RayGradient::default()
-        };
-        backward_ray(field, &s, &scratch, &g, &mut grads);
+            &mut grads,
+        ));
     }
     (grads, (loss / batch.len() as f64) as f32)
 }

@@ -10,8 +10,8 @@ use rayon::prelude::*;
 use serde_json::json;
 
 use twinvault_compute::field::{
-    Background, CHANNELS, GradBuf, Occupancy, Ray, RayGradient, RayOutput, RayScratch,
-    RenderSettings, SparseAdam, VoxelField, backward_ray, render_ray,
+    Background, CHANNELS, GradBuf, Occupancy, Ray, RayOutput, RayScratch, RenderSettings,
+    SparseAdam, VoxelField, render_ray,
 };
 use twinvault_compute::gpu::{AdamConfig, Gpu, GpuTrainer, RayLoss, TrainRay};
 
@@ -268,27 +268,17 @@ fn cpu_train_step(
             let mut scratch = RayScratch::default();
             let mut loss = 0f64;
             for r in rays {
-                let out = render_ray(
+                let ray_loss = LOSS.cpu_backward(
                     f,
                     bg,
                     Some(occupancy),
-                    &r.ray,
                     settings,
-                    r.offset,
+                    r,
+                    scale,
                     &mut scratch,
+                    buf,
                 );
-                let d: [f32; 3] = [0, 1, 2].map(|c| out.rgb[c] - r.rgb[c]);
-                let da = out.aux - r.aux;
-                loss += f64::from(d.iter().map(|x| x * x).sum::<f32>() + LOSS.aux_weight * da * da);
-                let g = RayGradient {
-                    rgb: d.map(|x| 2.0 * x * scale),
-                    aux: 2.0 * LOSS.aux_weight * da * scale,
-                    sparsity: LOSS.sparsity * scale,
-                    near_penalty: LOSS.near_penalty * scale,
-                    near_penalty_reach: LOSS.near_penalty_reach,
-                    ..RayGradient::default()
-                };
-                backward_ray(f, settings, &scratch, &g, buf);
+                loss += f64::from(ray_loss);
             }
             loss
         })

@@ -5,8 +5,8 @@
 
 use crate::Result;
 use crate::field::{
-    ADAM_BETA1, ADAM_BETA2, ADAM_EPSILON, Background, CHANNELS, Occupancy, Ray, RayOutput,
-    RenderSettings, VoxelField,
+    ADAM_BETA1, ADAM_BETA2, ADAM_EPSILON, Background, CHANNELS, GradBuf, Occupancy, Ray,
+    RayGradient, RayOutput, RayScratch, RenderSettings, VoxelField, backward_ray, render_ray,
 };
 
 use super::device::{Gpu, dispatch};
@@ -40,6 +40,38 @@ impl RayLoss {
             near_penalty: 0.0,
             near_penalty_reach: 0.0,
         }
+    }
+
+    /// The CPU path this loss mirrors on the GPU, for one ray: `render_ray`, then
+    /// `backward_ray` of this loss times `scale` (1 / batch size) into `grads`.
+    /// Returns the ray's unscaled photometric loss.
+    #[allow(clippy::too_many_arguments)]
+    pub fn cpu_backward(
+        &self,
+        field: &VoxelField,
+        background: &Background,
+        occupancy: Option<&Occupancy>,
+        settings: &RenderSettings,
+        ray: &TrainRay,
+        scale: f32,
+        scratch: &mut RayScratch,
+        grads: &mut GradBuf,
+    ) -> f32 {
+        let out = render_ray(
+            field, background, occupancy, &ray.ray, settings, ray.offset, scratch,
+        );
+        let d: [f32; 3] = [0, 1, 2].map(|c| out.rgb[c] - ray.rgb[c]);
+        let da = out.aux - ray.aux;
+        let g = RayGradient {
+            rgb: d.map(|x| 2.0 * x * scale),
+            aux: 2.0 * self.aux_weight * da * scale,
+            sparsity: self.sparsity * scale,
+            near_penalty: self.near_penalty * scale,
+            near_penalty_reach: self.near_penalty_reach,
+            ..RayGradient::default()
+        };
+        backward_ray(field, settings, scratch, &g, grads);
+        d.iter().map(|x| x * x).sum::<f32>() + self.aux_weight * da * da
     }
 }
 
