@@ -11,22 +11,24 @@ use serde_json::json;
 
 use twinvault_compute::field::{
     Background, CHANNELS, GradBuf, Occupancy, Ray, RayOutput, RayScratch, RenderSettings,
-    SparseAdam, VoxelField, render_ray,
+    SparseAdam, TrainConfig, VoxelField, render_ray,
 };
 use twinvault_compute::gpu::{AdamConfig, Gpu, GpuTrainer, RayLoss, TrainRay};
 
 use super::median;
 use crate::output::Output;
 
-/// The training defaults of the fine stage (TrainConfig::default()).
-const LR_DENSITY: f32 = 0.4;
-const LR_COLOUR: f32 = 0.08;
-const LOSS: RayLoss = RayLoss {
-    aux_weight: 1.0,
-    sparsity: 1e-4,
-    near_penalty: 1e-2,
-    near_penalty_reach: 1.0,
-};
+/// The fine stage's learning rates and loss weights, as training uses them.
+fn fine_stage() -> (f32, f32, RayLoss) {
+    let t = TrainConfig::default();
+    let loss = RayLoss {
+        aux_weight: t.aux_weight,
+        sparsity: t.gamma_sparse,
+        near_penalty: t.near_penalty,
+        near_penalty_reach: t.near_penalty_reach,
+    };
+    (t.fine.lr_density, t.fine.lr_colour, loss)
+}
 
 pub fn run(size: usize, rays: usize, reps: usize, out: Output) -> anyhow::Result<()> {
     anyhow::ensure!(
@@ -46,14 +48,15 @@ pub fn run(size: usize, rays: usize, reps: usize, out: Output) -> anyhow::Result
     let (ray_list, offsets): (Vec<Ray>, Vec<f32>) = batch.iter().map(|r| (r.ray, r.offset)).unzip();
 
     let t = Instant::now();
-    let adam = AdamConfig::new(LR_DENSITY, LR_COLOUR);
+    let (lr_density, lr_colour, objective) = fine_stage();
+    let adam = AdamConfig::new(lr_density, lr_colour);
     let mut trainer = GpuTrainer::new(
         &gpu,
         &field,
         &background,
         Some(&occupancy),
         &settings,
-        LOSS,
+        objective,
         adam,
     )?;
     let upload_ms = ms(t.elapsed());
@@ -80,8 +83,8 @@ pub fn run(size: usize, rays: usize, reps: usize, out: Output) -> anyhow::Result
     let mut cpu_adam = SparseAdam::new(
         field.grid.data.len(),
         background.data.len(),
-        LR_DENSITY,
-        LR_COLOUR,
+        lr_density,
+        lr_colour,
     );
     let threads = rayon::current_num_threads().max(1);
     let mut bufs: Vec<GradBuf> = (0..threads)
@@ -258,6 +261,7 @@ fn cpu_train_step(
     bufs: &mut [GradBuf],
     adam: &mut SparseAdam,
 ) -> f32 {
+    let (_, _, objective) = fine_stage();
     let scale = 1.0 / batch.len() as f32;
     let chunk = batch.len().div_ceil(bufs.len());
     let (f, bg) = (&*field, &*background);
@@ -268,7 +272,7 @@ fn cpu_train_step(
             let mut scratch = RayScratch::default();
             let mut loss = 0f64;
             for r in rays {
-                let ray_loss = LOSS.cpu_backward(
+                let ray_loss = objective.cpu_backward(
                     f,
                     bg,
                     Some(occupancy),
