@@ -2,6 +2,11 @@
 
 use clap::Parser;
 
+// Record decoding is mostly small allocations; glibc's malloc slows them down as a
+// long history fragments its heap (bench store: track queries on 30 years).
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() {
     let cli = twinvault_api::cli::Cli::parse();
     tracing_subscriber::fmt()
