@@ -114,6 +114,20 @@ impl History {
         })
     }
 
+    /// The same history in a store opened afresh, as a server opens it: what the
+    /// build or an earlier query mix left in sled's cache does not fall on the
+    /// next mix. (A scan of all 300 000 tracks of the 30-year store scrambles the
+    /// order of sled's LRU list; the queries after it pay cache misses in that
+    /// list until it settles, a cost the 1-year store barely has.)
+    pub fn reopened(self) -> anyhow::Result<Self> {
+        let root = self.store.root().to_path_buf();
+        drop(self.store);
+        Ok(Self {
+            store: Store::open(&root).with_context(|| format!("reopening {}", root.display()))?,
+            ..self
+        })
+    }
+
     pub fn tracks_total(&self) -> u64 {
         (self.epochs as u64 - 1) * self.stride + self.live
     }

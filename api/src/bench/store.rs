@@ -61,14 +61,24 @@ pub(super) fn run(
     let root = scratch.path();
 
     let write = write_ratio(&root.join("write"), sizes.write_objects)?;
-    let one_year = History::build(&root.join("history-1y"), 1, sizes.live_tracks)?;
-    let thirty = History::build(&root.join("history-30y"), 30, sizes.live_tracks)?;
-    // Absolute latencies over the whole history (the harder mix); growth with
-    // unrelated history on the same recent queries in both stores.
-    let uniform = interleaved_queries(&[&one_year, &thirty], sizes.query_samples, Mix::Uniform)?;
-    let recent = interleaved_queries(&[&one_year, &thirty], sizes.query_samples, Mix::Recent)?;
-    let (u1, u30, r1, r30) = (&uniform[0], &uniform[1], &recent[0], &recent[1]);
+    let mut one_year = History::build(&root.join("history-1y"), 1, sizes.live_tracks)?;
+    let mut thirty = History::build(&root.join("history-30y"), 30, sizes.live_tracks)?;
+    // Growth with unrelated history on the same recent queries in both stores;
+    // absolute latencies over the whole history (the harder mix: most of the
+    // 30-year store is read from disk into sled's cache). Each mix on the stores
+    // opened afresh.
     let commits = commit_latency(&thirty, sizes.commit_samples)?;
+    let mut mix_times = Vec::new();
+    for mix in [Mix::Recent, Mix::Uniform] {
+        (one_year, thirty) = (one_year.reopened()?, thirty.reopened()?);
+        mix_times.push(interleaved_queries(
+            &[&one_year, &thirty],
+            sizes.query_samples,
+            mix,
+        )?);
+    }
+    let (recent, uniform) = (&mix_times[0], &mix_times[1]);
+    let (u1, u30, r1, r30) = (&uniform[0], &uniform[1], &recent[0], &recent[1]);
     let raw_syncs = raw_append_syncs(&root.join("raw-sync"), sizes.commit_samples)?;
     let p99 = |d: &[std::time::Duration]| quantile_ms(d, 0.99);
     let mut epoch_ms: Vec<f64> = thirty
@@ -111,9 +121,13 @@ pub(super) fn run(
         "track_history_growth_ratio": track_growth,
         "track_history_p99_ms_recent": p99(&r30.track_history),
         "track_history_p99_ms_recent_1y": p99(&r1.track_history),
+        "track_history_median_ms_recent": quantile_ms(&r30.track_history, 0.5),
+        "track_history_median_ms_recent_1y": quantile_ms(&r1.track_history, 0.5),
         "as_of_growth_ratio": as_of_growth,
         "as_of_p99_ms_recent": p99(&r30.as_of),
         "as_of_p99_ms_recent_1y": p99(&r1.as_of),
+        "as_of_median_ms_recent": quantile_ms(&r30.as_of, 0.5),
+        "as_of_median_ms_recent_1y": quantile_ms(&r1.as_of, 0.5),
         "history_growth_ratio_uniform": track_growth_uniform.max(as_of_growth_uniform),
         "track_history_p99_ms_uniform_1y": p99(&u1.track_history),
         "as_of_p99_ms_uniform_1y": p99(&u1.as_of),
