@@ -1,8 +1,9 @@
-//! Committing a version: objects first (durable), then one sled transaction that
-//! records the version, moves the branch, extends the timeline, indexes the
-//! defects and appends the audit entry, then a flush. A crash anywhere leaves the
+//! Committing a version: objects first (durable), then the commit point (one
+//! record in the index, flushed; see [`crate::pending`]), then one sled
+//! transaction that records the version, moves the branch, extends the timeline,
+//! indexes the defects and appends the audit entry. A crash anywhere leaves the
 //! version wholly visible or absent; objects written before a crash that never got
-//! their transaction are unreachable and GC collects them after its grace period.
+//! their commit point are unreachable and GC collects them after its grace period.
 
 use std::collections::BTreeSet;
 
@@ -15,8 +16,9 @@ use twinvault_schema::{ObjectId, decode_record, encode_record};
 use crate::audit::{AuditNote, append_audit};
 use crate::error::Unabortable;
 use crate::keys::{RefKind, VersionEntry, ref_key, timeline_key, track_key};
+use crate::pending::{PENDING_KEY, PendingCommit};
 use crate::store::now;
-use crate::tracks::{observations, observe};
+use crate::tracks::{Observation, observations, observe};
 use crate::{Result, Store, StoreError};
 
 /// A version to commit.
@@ -45,6 +47,57 @@ pub struct Committed {
 enum Refusal {
     Stale { actual: Option<ObjectId> },
     CorruptTrack(u64),
+}
+
+/// Everything a commit's transaction writes, derived from its commit point.
+struct Prepared {
+    id: ObjectId,
+    asset: crate::keys::AssetId,
+    slug: String,
+    /// The audit entry's subject, `slug@hash`.
+    subject: String,
+    version: TwinVersion,
+    /// The `versions` value: its head and the record.
+    entry: Vec<u8>,
+    first_parent: Option<ObjectId>,
+    seen: Vec<Observation>,
+    branch: Option<String>,
+    actor: String,
+}
+
+impl Prepared {
+    fn new(
+        slug: &str,
+        version: TwinVersion,
+        pending: &PendingCommit,
+        defects: Option<&DefectSet>,
+    ) -> Result<Self> {
+        let id = ObjectId::of(&pending.version);
+        let asset = version_asset(&version)?;
+        let first_parent = version
+            .parents
+            .first()
+            .map(|p| ObjectId::from_slice(&p.hash))
+            .transpose()?;
+        let entry = VersionEntry {
+            asset,
+            valid_time: version.valid_time,
+            recorded_at: pending.recorded_at,
+        }
+        .encode_with(&pending.version);
+        Ok(Self {
+            id,
+            asset,
+            slug: slug.to_string(),
+            subject: format!("{slug}@{}", id.to_hex()),
+            version,
+            entry,
+            first_parent,
+            seen: defects.map(observations).unwrap_or_default(),
+            branch: pending.branch.clone(),
+            actor: pending.actor.clone(),
+        })
+    }
 }
 
 impl Store {
@@ -92,6 +145,8 @@ impl Store {
 
     /// Commits `new`; see the module docs for the order of writes.
     pub fn commit(&self, new: NewVersion<'_>) -> Result<Committed> {
+        // One commit at a time: the commit point below holds one version.
+        let _serial = self.commit_lock.lock().unwrap_or_else(|e| e.into_inner());
         let asset = self.asset_key(new.asset)?;
         let mut version = new.version;
         version.asset_id = asset.to_vec();
@@ -104,20 +159,63 @@ impl Store {
         if self.version_entry(&id)?.is_some() {
             return Ok(Committed { id, created: false });
         }
-        self.check_references(&format!("{}@{}", new.asset, id.short()), &version)?;
-        let first_parent = version
-            .parents
-            .first()
-            .map(|p| ObjectId::from_slice(&p.hash))
-            .transpose()?;
-        let recorded_at = now();
-        let entry = VersionEntry {
-            asset,
-            valid_time: version.valid_time,
-            recorded_at,
+        let label = format!("{}@{}", new.asset, id.short());
+        self.check_references(&label, &version)?;
+        let pending = PendingCommit {
+            recorded_at: now(),
+            branch: new.branch.map(str::to_string),
+            actor: new.actor.to_string(),
+            version: bytes,
+        };
+        let prepared = Prepared::new(new.asset, version, &pending, new.defects.as_ref())?;
+        // The commit point: once this is durable, the version is committed.
+        self.trees.meta.insert(PENDING_KEY, pending.encode())?;
+        self.flush()?;
+        let applied = self.apply(&prepared);
+        self.trees.meta.remove(PENDING_KEY)?;
+        if applied.is_err() {
+            // Refused: the commit point must not outlive the refusal.
+            self.flush()?;
         }
-        .encode_with(&bytes);
-        let seen = new.defects.as_ref().map(observations).unwrap_or_default();
+        applied?;
+        Ok(Committed { id, created: true })
+    }
+
+    /// Applies the commit whose commit point survived a crash, unless sled had
+    /// already written it; then clears the point.
+    pub(crate) fn recover_pending_commit(&self) -> Result<()> {
+        let Some(bytes) = self.trees.meta.get(PENDING_KEY)? else {
+            return Ok(());
+        };
+        let pending = PendingCommit::decode(&bytes)?;
+        let id = ObjectId::of(&pending.version);
+        if self.version_entry(&id)?.is_none() {
+            let version: TwinVersion = decode_record(&pending.version)
+                .map_err(|source| StoreError::Record { id, source })?;
+            let defects: Option<DefectSet> = ObjectId::from_ref(version.defects.as_ref())?
+                .map(|set| self.objects().get_record(&set))
+                .transpose()?;
+            let slug = self.slug_of(&version_asset(&version)?)?;
+            let prepared = Prepared::new(&slug, version, &pending, defects.as_ref())?;
+            match self.apply(&prepared) {
+                // The branch had moved, or a track did not decode, before the
+                // transaction ran: the commit was refused then, its caller told so.
+                Err(e @ (StoreError::StaleRef { .. } | StoreError::InvalidInput { .. })) => {
+                    tracing::warn!(
+                        "dropped the refused commit {} found at open: {e}",
+                        id.short()
+                    );
+                }
+                other => other?,
+            }
+        }
+        self.trees.meta.remove(PENDING_KEY)?;
+        self.flush()
+    }
+
+    /// The transaction of a commit: the version record, the branch, the
+    /// timeline, the defect tracks and the audit entry, all or nothing.
+    fn apply(&self, p: &Prepared) -> Result<()> {
         let t = &self.trees;
         let trees = [
             t.versions.clone(),
@@ -130,26 +228,26 @@ impl Store {
         let result = trees.transaction(|tx| {
             let (versions, refs, timeline, tracks, meta, audit) =
                 (&tx[0], &tx[1], &tx[2], &tx[3], &tx[4], &tx[5]);
-            versions.insert(id.as_bytes().as_slice(), entry.as_slice())?;
-            if let Some(branch) = new.branch {
-                let key = ref_key(&asset, RefKind::Branch, branch);
+            versions.insert(p.id.as_bytes().as_slice(), p.entry.as_slice())?;
+            if let Some(branch) = &p.branch {
+                let key = ref_key(&p.asset, RefKind::Branch, branch);
                 let actual = refs.get(&key)?.and_then(|v| ObjectId::from_slice(&v).ok());
                 // A branch that does not exist yet starts at the first parent.
-                if actual.is_some() && actual != first_parent {
+                if actual.is_some() && actual != p.first_parent {
                     return Err(ConflictableTransactionError::Abort(Refusal::Stale {
                         actual,
                     }));
                 }
-                refs.insert(key, id.as_bytes().as_slice())?;
+                refs.insert(key, p.id.as_bytes().as_slice())?;
                 if branch == "main" {
-                    timeline.insert(timeline_key(&asset, version.valid_time, &id), &[])?;
+                    timeline.insert(timeline_key(&p.asset, p.version.valid_time, &p.id), &[])?;
                 }
             }
-            for observation in &seen {
-                let key = track_key(&asset, observation.track_id());
+            for observation in &p.seen {
+                let key = track_key(&p.asset, observation.track_id());
                 let existing = tracks.get(&key)?;
-                let track =
-                    observe(existing.as_deref(), &version.asset_id, observation).map_err(|_| {
+                let track = observe(existing.as_deref(), &p.version.asset_id, observation)
+                    .map_err(|_| {
                         ConflictableTransactionError::Abort(Refusal::CorruptTrack(
                             observation.track_id(),
                         ))
@@ -158,41 +256,30 @@ impl Store {
             }
             let detail = format!(
                 "branch={} parents={}",
-                new.branch.unwrap_or("-"),
-                version.parents.len()
+                p.branch.as_deref().unwrap_or("-"),
+                p.version.parents.len()
             );
             append_audit(
                 meta,
                 audit,
-                AuditNote::new(
-                    new.actor,
-                    "version.commit",
-                    &format!("{}@{}", new.asset, id.to_hex()),
-                    &detail,
-                ),
+                AuditNote::new(&p.actor, "version.commit", &p.subject, &detail),
             )?;
             Ok(())
         });
         match result {
-            Ok(()) => {}
-            Err(TransactionError::Abort(Refusal::Stale { actual })) => {
-                return Err(StoreError::StaleRef {
-                    asset: new.asset.to_string(),
-                    name: new.branch.unwrap_or_default().to_string(),
-                    expected: first_parent.map_or("no version".into(), |p| p.to_hex()),
-                    actual: actual.map_or("no version".into(), |p| p.to_hex()),
-                });
-            }
-            Err(TransactionError::Abort(Refusal::CorruptTrack(track))) => {
-                return Err(StoreError::invalid(
-                    "tracks index",
-                    format!("the stored record of track {track} does not decode; run fsck"),
-                ));
-            }
-            Err(TransactionError::Storage(e)) => return Err(e.into()),
+            Ok(()) => Ok(()),
+            Err(TransactionError::Abort(Refusal::Stale { actual })) => Err(StoreError::StaleRef {
+                asset: p.slug.clone(),
+                name: p.branch.clone().unwrap_or_default(),
+                expected: p.first_parent.map_or("no version".into(), |id| id.to_hex()),
+                actual: actual.map_or("no version".into(), |id| id.to_hex()),
+            }),
+            Err(TransactionError::Abort(Refusal::CorruptTrack(track))) => Err(StoreError::invalid(
+                "tracks index",
+                format!("the stored record of track {track} does not decode; run fsck"),
+            )),
+            Err(TransactionError::Storage(e)) => Err(e.into()),
         }
-        self.flush()?;
-        Ok(Committed { id, created: true })
     }
 
     /// Reads a version record, verifying its signature when it has one.

@@ -39,6 +39,7 @@ mod keys;
 mod knowledge;
 mod objects;
 mod parallel;
+mod pending;
 mod store;
 pub mod tiles;
 pub mod tokens;

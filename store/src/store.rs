@@ -14,8 +14,10 @@ use crate::backend::{LocalBackend, ObjectBackend};
 use crate::keys::{ASSET_ID_LEN, AssetId, RefKind, VersionEntry, concat, ref_key};
 use crate::{Objects, Result, StoreError};
 
-/// The on-disk format this build writes and the newest it reads.
-pub const STORE_FORMAT: u32 = 1;
+/// The on-disk format this build writes and the newest it reads. 2: a commit
+/// leaves a commit point in the index that opening applies (older builds would
+/// ignore it); a format-1 store is marked 2 when this build opens it.
+pub const STORE_FORMAT: u32 = 2;
 const MARKER: &str = "twinvault.store";
 
 /// The sled trees of the index, one per kind of key.
@@ -96,6 +98,8 @@ pub struct Store {
     root: PathBuf,
     objects: Objects,
     pub(crate) trees: Trees,
+    /// Serializes commits (see [`crate::pending`]); clones share it.
+    pub(crate) commit_lock: Arc<std::sync::Mutex<()>>,
 }
 
 #[derive(serde::Serialize, serde::Deserialize)]
@@ -159,6 +163,23 @@ fn check_ref_name(name: &str) -> Result<()> {
     Ok(())
 }
 
+/// Writes the marker of the current format: temp file, fsync, rename, fsync of
+/// the folder, so a crash leaves the old marker or the new one.
+fn write_marker(root: &Path, created_at: i64) -> Result<()> {
+    let marker = root.join(MARKER);
+    let text = serde_json::to_string_pretty(&Marker {
+        format: STORE_FORMAT,
+        created_at,
+    })
+    .map_err(|e| StoreError::invalid("marker", e.to_string()))?;
+    let tmp = root.join(format!("{MARKER}.tmp"));
+    fs::write(&tmp, text)
+        .and_then(|()| fs::File::open(&tmp)?.sync_all())
+        .and_then(|()| fs::rename(&tmp, &marker))
+        .and_then(|()| fs::File::open(root)?.sync_all())
+        .map_err(|e| StoreError::io(&marker, e))
+}
+
 /// A ref of an asset and the version it points at.
 #[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
 pub struct RefEntry {
@@ -178,22 +199,13 @@ impl Store {
         fs::create_dir_all(&root).map_err(|e| StoreError::io(&root, e))?;
         let objects = Objects::new(Arc::new(LocalBackend::open(root.join("objects"))?));
         let trees = Trees::open(&root.join("index"))?;
-        let text = serde_json::to_string_pretty(&Marker {
-            format: STORE_FORMAT,
-            created_at: now(),
-        })
-        .map_err(|e| StoreError::invalid("marker", e.to_string()))?;
         // The marker goes last: a folder with a marker is a complete store.
-        let tmp = root.join(format!("{MARKER}.tmp"));
-        fs::write(&tmp, text)
-            .and_then(|()| fs::File::open(&tmp)?.sync_all())
-            .and_then(|()| fs::rename(&tmp, &marker))
-            .and_then(|()| fs::File::open(&root)?.sync_all())
-            .map_err(|e| StoreError::io(&marker, e))?;
+        write_marker(&root, now())?;
         Ok(Self {
             root,
             objects,
             trees,
+            commit_lock: Arc::default(),
         })
     }
 
@@ -212,16 +224,23 @@ impl Store {
         backend: Arc<dyn ObjectBackend>,
     ) -> Result<Self> {
         let root = dir.as_ref().to_path_buf();
-        Self::check_marker(&root)?;
+        let marker = Self::check_marker(&root)?;
         let trees = Trees::open(&root.join("index"))?;
-        Ok(Self {
+        // Under the index lock, so no other process upgrades it at the same time.
+        if marker.format < STORE_FORMAT {
+            write_marker(&root, marker.created_at)?;
+        }
+        let store = Self {
             root,
             objects: Objects::new(backend),
             trees,
-        })
+            commit_lock: Arc::default(),
+        };
+        store.recover_pending_commit()?;
+        Ok(store)
     }
 
-    fn check_marker(root: &Path) -> Result<()> {
+    fn check_marker(root: &Path) -> Result<Marker> {
         let not_a_store = |reason: String| StoreError::NotAStore {
             path: root.to_path_buf(),
             reason,
@@ -240,7 +259,7 @@ impl Store {
                 supported: STORE_FORMAT,
             });
         }
-        Ok(())
+        Ok(marker)
     }
 
     pub fn root(&self) -> &Path {

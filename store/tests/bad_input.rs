@@ -96,6 +96,35 @@ fn open_refuses_what_is_not_a_store() {
 }
 
 #[test]
+fn older_formats_are_upgraded_and_newer_ones_refused() {
+    let (_dir, store, [_, v2]) = small_store();
+    let root = store.root().to_path_buf();
+    drop(store);
+    let marker = root.join("twinvault.store");
+    let set_format = |format: u32| {
+        let mut m: serde_json::Value = serde_json::from_slice(&fs::read(&marker).unwrap()).unwrap();
+        m["format"] = format.into();
+        fs::write(&marker, m.to_string()).unwrap();
+    };
+    let format = || -> u64 {
+        serde_json::from_slice::<serde_json::Value>(&fs::read(&marker).unwrap()).unwrap()["format"]
+            .as_u64()
+            .unwrap()
+    };
+    set_format(1);
+    let store = Store::open(&root).unwrap();
+    assert_eq!(format(), u64::from(twinvault_store::STORE_FORMAT));
+    assert_eq!(store.resolve(SLUG, "main").unwrap(), v2);
+    drop(store);
+
+    set_format(twinvault_store::STORE_FORMAT + 1);
+    let before = fs::read(&marker).unwrap();
+    let err = Store::open(&root).unwrap_err();
+    assert!(matches!(err, StoreError::FutureFormat { .. }), "{err}");
+    assert_eq!(fs::read(&marker).unwrap(), before);
+}
+
+#[test]
 fn init_refuses_an_existing_store() {
     let (_dir, store, [_, v2]) = small_store();
     let marker = fs::read(store.root().join("twinvault.store")).unwrap();
