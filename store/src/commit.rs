@@ -167,9 +167,10 @@ impl Store {
             actor: new.actor.to_string(),
             version: bytes,
         };
+        let point = pending.encode()?;
         let prepared = Prepared::new(new.asset, version, &pending, new.defects.as_ref())?;
         // The commit point: once this is durable, the version is committed.
-        self.trees.meta.insert(PENDING_KEY, pending.encode())?;
+        self.trees.meta.insert(PENDING_KEY, point)?;
         self.flush()?;
         let applied = self.apply(&prepared);
         self.trees.meta.remove(PENDING_KEY)?;

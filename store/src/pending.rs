@@ -26,21 +26,24 @@ pub(crate) struct PendingCommit {
 impl PendingCommit {
     /// `[layout][recorded_at i64][branch flag][branch len u16][branch][actor len
     /// u16][actor][version record]`, integers big-endian.
-    pub(crate) fn encode(&self) -> Vec<u8> {
+    pub(crate) fn encode(&self) -> Result<Vec<u8>> {
         let branch = self.branch.as_deref().unwrap_or_default();
         let mut out = Vec::with_capacity(14 + branch.len() + self.actor.len() + self.version.len());
         out.push(LAYOUT);
         out.extend_from_slice(&self.recorded_at.to_be_bytes());
         out.push(u8::from(self.branch.is_some()));
-        for text in [branch, self.actor.as_str()] {
-            // Slugs, branch names and actors are short; a longer one is cut at
-            // a char boundary rather than corrupting the layout.
-            let text = truncate(text, u16::MAX as usize);
-            out.extend_from_slice(&(text.len() as u16).to_be_bytes());
+        for (field, text) in [
+            ("commit.branch", branch),
+            ("commit.actor", self.actor.as_str()),
+        ] {
+            let len = u16::try_from(text.len()).map_err(|_| {
+                StoreError::invalid(field, format!("{} bytes; at most 65 535", text.len()))
+            })?;
+            out.extend_from_slice(&len.to_be_bytes());
             out.extend_from_slice(text.as_bytes());
         }
         out.extend_from_slice(&self.version);
-        out
+        Ok(out)
     }
 
     pub(crate) fn decode(bytes: &[u8]) -> Result<Self> {
@@ -74,14 +77,6 @@ impl PendingCommit {
     }
 }
 
-fn truncate(text: &str, max: usize) -> &str {
-    let mut end = text.len().min(max);
-    while !text.is_char_boundary(end) {
-        end -= 1;
-    }
-    &text[..end]
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -94,13 +89,22 @@ mod tests {
             actor: "inspector-ü".into(),
             version: vec![1, 2, 3],
         };
-        let bytes = pending.encode();
+        let bytes = pending.encode().unwrap();
         assert_eq!(PendingCommit::decode(&bytes).unwrap(), pending);
         let detached = PendingCommit {
             branch: None,
             ..pending
         };
-        assert_eq!(PendingCommit::decode(&detached.encode()).unwrap(), detached);
+        assert_eq!(
+            PendingCommit::decode(&detached.encode().unwrap()).unwrap(),
+            detached
+        );
+        let long = PendingCommit {
+            actor: "a".repeat(70_000),
+            ..detached
+        };
+        let err = long.encode().unwrap_err().to_string();
+        assert!(err.contains("actor") && err.contains("70000"), "{err}");
         let err = PendingCommit::decode(&bytes[..12]).unwrap_err().to_string();
         assert!(
             err.contains("pending_commit") && err.contains("truncated"),
@@ -160,7 +164,7 @@ mod recovery_tests {
         store
             .trees
             .meta
-            .insert(PENDING_KEY, pending.encode())
+            .insert(PENDING_KEY, pending.encode().unwrap())
             .unwrap();
         store.flush().unwrap();
         ObjectId::of(&bytes)
