@@ -5,7 +5,7 @@
 //! grounded chain (before and after the verifier); the share of citations the
 //! verifier confirmed as written; and report time per defect. Cracks on real
 //! images (CrackForest cross-validation) are in `segment_cv`, measurement and
-//! tracking on synthetic scenes in `synthetic`.
+//! tracking on synthetic scenes in `synthetic`; `--parts` runs a subset.
 
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -50,7 +50,51 @@ fn row_json(row: &Table4Row, times: &[Duration]) -> serde_json::Value {
     v
 }
 
-pub fn run(cases_file: Option<&Path>, out: Output) -> anyhow::Result<()> {
+/// The parts of `bench diagnose`, in the order they run.
+const PARTS: [&str; 4] = ["table4", "crackforest", "synthetic", "retrieval"];
+
+pub fn run(cases_file: Option<&Path>, parts: &[String], out: Output) -> anyhow::Result<()> {
+    if let Some(unknown) = parts.iter().find(|p| !PARTS.contains(&p.as_str())) {
+        anyhow::bail!(
+            "--parts: unknown part {unknown:?}; the parts are {}",
+            PARTS.join(", ")
+        );
+    }
+    let wanted = |part: &str| parts.iter().any(|p| p == part);
+    let mut report = json!({ "parts": PARTS.iter().filter(|p| wanted(p)).collect::<Vec<_>>() });
+    if wanted("table4") {
+        table4(cases_file, &mut report)?;
+    }
+    // Cracks on real images: the CrackForest cross-validation's keys.
+    if wanted("crackforest") {
+        super::segment_cv::add_keys(&mut report)?;
+    }
+    if wanted("synthetic") {
+        super::synthetic::add_keys(&mut report)?;
+    }
+    if wanted("retrieval") {
+        super::retrieval::run(&mut report)?;
+    }
+    out.emit(&report, |r| {
+        let mut s = String::new();
+        if wanted("table4") {
+            s += &table4_summary(r);
+        }
+        if wanted("crackforest") {
+            s += &super::segment_cv::summary(r);
+        }
+        if wanted("synthetic") {
+            s += &super::synthetic::summary(r);
+        }
+        if wanted("retrieval") {
+            s += &super::retrieval::summary(r);
+        }
+        s
+    })
+}
+
+/// Table 4's keys: the rows, verifiability, goals and `met`.
+fn table4(cases_file: Option<&Path>, report: &mut serde_json::Value) -> anyhow::Result<()> {
     let cases: Vec<ReportCase> = match cases_file {
         Some(p) => {
             let name = p.display().to_string();
@@ -91,7 +135,7 @@ pub fn run(cases_file: Option<&Path>, out: Output) -> anyhow::Result<()> {
     let full_row = &rows[3].0;
     let verifiable = verified as f64 / checked.max(1) as f64;
     let p50 = quantile_ms(&full_t, 0.5);
-    let mut report = json!({
+    let table = json!({
         "cases": cases.len(),
         "retriever": retriever.name(),
         "top_k": {"provisions": 5, "cases": 3},
@@ -108,26 +152,31 @@ pub fn run(cases_file: Option<&Path>, out: Output) -> anyhow::Result<()> {
             "report_ms": p50 <= 50.0,
         },
     });
-    // Cracks on real images: the CrackForest cross-validation's keys.
-    super::segment_cv::add_keys(&mut report)?;
-    super::synthetic::add_keys(&mut report)?;
-    super::retrieval::run(&mut report)?;
-    out.emit(&report, |r| {
-        let mut s = format!("Table 4 on {} report cases (retriever {}):\n", r["cases"], r["retriever"].as_str().unwrap_or(""));
-        for row in r["rows"].as_array().into_iter().flatten() {
-            s += &format!(
-                "  {:<28} ROUGE-L {:5.1}  BLEU-4 {:5.1}  rating {:5.1} %  citation {:5.1} %  p50 {:.3} ms\n",
-                row["method"].as_str().unwrap_or(""),
-                row["rouge_l"].as_f64().unwrap_or(f64::NAN),
-                row["bleu_4"].as_f64().unwrap_or(f64::NAN),
-                100.0 * row["rating_accuracy"].as_f64().unwrap_or(f64::NAN),
-                100.0 * row["citation_accuracy"].as_f64().unwrap_or(f64::NAN),
-                row["report_ms_p50"].as_f64().unwrap_or(f64::NAN),
-            );
-        }
-        s + &format!("  citations verifiable as written: {:.1} %", 100.0 * verifiable)
-            + &super::segment_cv::summary(r)
-            + &super::synthetic::summary(r)
-            + &super::retrieval::summary(r)
-    })
+    for (key, value) in table.as_object().into_iter().flatten() {
+        report[key] = value.clone();
+    }
+    Ok(())
+}
+
+fn table4_summary(r: &serde_json::Value) -> String {
+    let mut s = format!(
+        "Table 4 on {} report cases (retriever {}):\n",
+        r["cases"],
+        r["retriever"].as_str().unwrap_or("")
+    );
+    for row in r["rows"].as_array().into_iter().flatten() {
+        s += &format!(
+            "  {:<28} ROUGE-L {:5.1}  BLEU-4 {:5.1}  rating {:5.1} %  citation {:5.1} %  p50 {:.3} ms\n",
+            row["method"].as_str().unwrap_or(""),
+            row["rouge_l"].as_f64().unwrap_or(f64::NAN),
+            row["bleu_4"].as_f64().unwrap_or(f64::NAN),
+            100.0 * row["rating_accuracy"].as_f64().unwrap_or(f64::NAN),
+            100.0 * row["citation_accuracy"].as_f64().unwrap_or(f64::NAN),
+            row["report_ms_p50"].as_f64().unwrap_or(f64::NAN),
+        );
+    }
+    s + &format!(
+        "  citations verifiable as written: {:.1} %",
+        100.0 * r["citations_verifiable"].as_f64().unwrap_or(f64::NAN)
+    )
 }

@@ -60,7 +60,7 @@ pub fn run(cmd: &BenchCommand, out: Output) -> anyhow::Result<()> {
                 .collect::<anyhow::Result<Vec<_>>>()?;
             update::run(*quick, dir.as_deref(), &scenes, out)
         }
-        BenchCommand::Diagnose { cases } => diagnose::run(cases.as_deref(), out),
+        BenchCommand::Diagnose { cases, parts } => diagnose::run(cases.as_deref(), parts, out),
         BenchCommand::Api {
             seconds,
             clients,

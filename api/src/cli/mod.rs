@@ -375,6 +375,13 @@ pub enum BenchCommand {
         /// Report cases as JSON Lines (default: the project's, compiled in).
         #[arg(long)]
         cases: Option<PathBuf>,
+        /// Parts to run, comma-separated: table4, crackforest, synthetic, retrieval.
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "table4,crackforest,synthetic,retrieval"
+        )]
+        parts: Vec<String>,
     },
     /// The gRPC server on loopback under concurrent clients issuing history queries.
     Api {
