@@ -171,7 +171,12 @@ impl Store {
         let prepared = Prepared::new(new.asset, version, &pending, new.defects.as_ref())?;
         // The commit point: once this is durable, the version is committed.
         self.trees.meta.insert(PENDING_KEY, point)?;
-        self.flush()?;
+        if let Err(e) = self.flush() {
+            // Not to be made durable by a later flush. Whether the failed one
+            // wrote it is unknown, as after any failed sync; opening decides.
+            let _ = self.trees.meta.remove(PENDING_KEY);
+            return Err(e);
+        }
         let applied = self.apply(&prepared);
         self.trees.meta.remove(PENDING_KEY)?;
         if applied.is_err() {

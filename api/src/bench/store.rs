@@ -63,11 +63,11 @@ pub(super) fn run(
     let write = write_ratio(&root.join("write"), sizes.write_objects)?;
     let mut one_year = History::build(&root.join("history-1y"), 1, sizes.live_tracks)?;
     let mut thirty = History::build(&root.join("history-30y"), 30, sizes.live_tracks)?;
+    let commits = commit_latency(&thirty, sizes.commit_samples)?;
     // Growth with unrelated history on the same recent queries in both stores;
     // absolute latencies over the whole history (the harder mix: most of the
     // 30-year store is read from disk into sled's cache). Each mix on the stores
     // opened afresh.
-    let commits = commit_latency(&thirty, sizes.commit_samples)?;
     let mut mix_times = Vec::new();
     for mix in [Mix::Recent, Mix::Uniform] {
         (one_year, thirty) = (one_year.reopened()?, thirty.reopened()?);
