@@ -237,6 +237,36 @@ fn background_colour(background_taps: BgTaps) -> vec4<f32> {
     return vec4<f32>(sigmoid(raw.x), sigmoid(raw.y), sigmoid(raw.z), sigmoid(raw.w));
 }
 
+// The field at one march sample, shared by the forward and the backward march:
+// `hit` is false where the occupancy grid or the grid's bounds skip the point.
+struct FieldSample {
+    hit: bool,
+    corners: Corners,
+    raw: RawSample,
+    alpha: f32,
+}
+
+fn sample_field(p: vec3<f32>, step: f32) -> FieldSample {
+    var s: FieldSample;
+    s.hit = false;
+    if params.occupancy_enabled != 0u && !is_occupied(p) {
+        return s;
+    }
+    s.corners = corners_at(p);
+    if !s.corners.inside {
+        return s;
+    }
+    s.hit = true;
+    s.raw = interpolate(s.corners);
+    let sigma = softplus(s.raw.density + params.density_shift);
+    s.alpha = 1.0 - exp(-sigma * step);
+    return s;
+}
+
+fn sample_value(raw: RawSample) -> vec4<f32> {
+    return vec4<f32>(sigmoid(raw.colour.x), sigmoid(raw.colour.y), sigmoid(raw.colour.z), sigmoid(raw.colour.w));
+}
+
 // Where marching starts and ends: (enter, exit) with `near` applied.
 fn march_span(ray: GpuRay) -> vec2<f32> {
     let span = ray_box(ray);
@@ -256,23 +286,17 @@ fn forward(ray: GpuRay) -> Forward {
     let step = params.step;
     var t = span.x + ray.offset * step;
     while t < span.y && transmittance > params.min_transmittance {
-        let p = ray_point(ray, t);
+        let s = sample_field(ray_point(ray, t), step);
         t += step;
-        if params.occupancy_enabled != 0u && !is_occupied(p) {
+        if !s.hit {
             continue;
         }
-        let c = corners_at(p);
-        if !c.inside {
-            continue;
-        }
-        let raw = interpolate(c);
         samples += 1u;
-        let sigma = softplus(raw.density + params.density_shift);
-        let alpha = 1.0 - exp(-sigma * step);
+        let alpha = s.alpha;
         if alpha < 1e-6 {
             continue;
         }
-        let value = vec4<f32>(sigmoid(raw.colour.x), sigmoid(raw.colour.y), sigmoid(raw.colour.z), sigmoid(raw.colour.w));
+        let value = sample_value(s.raw);
         let w = transmittance * alpha;
         colour += w * value;
         depth += w * (t - step);

@@ -88,22 +88,15 @@ fn train(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
     let step = params.step;
     var t = span.x + ray.offset * step;
     while t < span.y && transmittance > params.min_transmittance {
-        let p = ray_point(ray, t);
+        let s = sample_field(ray_point(ray, t), step);
         t += step;
-        if params.occupancy_enabled != 0u && !is_occupied(p) {
+        let alpha = s.alpha;
+        if !s.hit || alpha < 1e-6 {
             continue;
         }
-        let c = corners_at(p);
-        if !c.inside {
-            continue;
-        }
-        let raw = interpolate(c);
-        let sigma = softplus(raw.density + params.density_shift);
-        let alpha = 1.0 - exp(-sigma * step);
-        if alpha < 1e-6 {
-            continue;
-        }
-        let value = vec4<f32>(sigmoid(raw.colour.x), sigmoid(raw.colour.y), sigmoid(raw.colour.z), sigmoid(raw.colour.w));
+        let raw = s.raw;
+        let c = s.corners;
+        let value = sample_value(raw);
         let ts = t - step;
         let w = transmittance * alpha;
         let keep = transmittance * (1.0 - alpha);
