@@ -64,9 +64,10 @@ fn synthetic_defects_measure_close_to_their_ground_truth() {
         e.closeup_cracks >= 3,
         "the close-ups are the cracks' best views"
     );
-    // Bounds a little above what this build measures (2.3 %, 0.17 mm, 0.07 mm, 0.02 mm).
+    // Bounds a little above what this build measures (2.3 %, 0.08 mm, 0.04 mm, 0.02 mm);
+    // the width bound is the goal (0.1 mm on close-ups).
     assert!(e.crack_length_error_pct_max <= 4.0, "{e:?}");
-    assert!(e.crack_width_error_mm_max <= 0.25, "{e:?}");
-    assert!(e.crack_mean_width_error_mm_max <= 0.1, "{e:?}");
+    assert!(e.crack_width_error_mm_max <= 0.1, "{e:?}");
+    assert!(e.crack_mean_width_error_mm_max <= 0.06, "{e:?}");
     assert!(e.spall_depth_error_mm_max <= 1.0, "{e:?}");
 }

@@ -22,7 +22,7 @@ pub struct LineGeometry {
 }
 
 /// The length of a chain of world points, summed over chords of `CHORD_PIXELS`.
-fn chain_length(points: &[V3]) -> f64 {
+pub(super) fn chain_length(points: &[V3]) -> f64 {
     if points.len() < 2 {
         return 0.0;
     }

@@ -9,6 +9,7 @@ pub mod geom3;
 pub mod photometric;
 pub mod skeleton;
 mod spall;
+pub mod width_profile;
 
 use serde::Serialize;
 

@@ -1,30 +1,32 @@
 //! Sub-pixel crack width from how much a crack darkens the pixels it crosses.
 //! A crack narrower than a pixel still darkens it by the fraction of its
 //! footprint that the crack covers (times the contrast between the surface and
-//! the shadowed gap), so integrating the darkening across the crack, in linear
-//! light and relative to the surface around it, gives the covered area; over
-//! the centre-line length that is the width. The surface around is estimated
-//! by a Gaussian average that leaves out the crack's band (normalised convolution).
+//! the shadowed gap), so integrating the darkening over the crack's pixels, in
+//! linear light and relative to the surface around them, gives the covered
+//! area; over the centre-line length that is the width. The surface around is
+//! estimated by a Gaussian average that leaves out the crack (normalised
+//! convolution). The maximum width is read off the width profile along the
+//! centre line ([`super::width_profile`]).
 
 use image::RgbImage;
 
 use super::camera::{V3, WorldMap};
 use super::geom3::fit_plane_robust;
 use super::skeleton::zhang_suen;
-use crate::raster::{distance_sq, gaussian};
+use super::width_profile::{max_local_linear_width, width_samples};
+use crate::raster::gaussian;
 
 /// Reflectance of a crack's gap relative to the surface around it: the gap is
 /// in its own shadow (an assumption; the synthetic scenes use about 0.09).
 pub const GAP_REFLECTANCE: f64 = 0.1;
-/// Pixels beyond the mask that still count as the crack's band.
-const BAND_PX: f32 = 2.0;
-/// Scale (pixels) of the surface estimate around the band.
+/// Scale (pixels) of the surface estimate around the crack.
 const SURROUND_SIGMA: f32 = 3.0;
-/// Radius (pixels) along the crack over which a local width is averaged.
-const LOCAL_PX: f32 = 6.0;
-
-/// The percentile of the local widths reported as the maximum width.
-const MAX_PERCENTILE: f64 = 0.9;
+/// Branches of the centre line shorter than this (pixels) give no maximum.
+const MIN_BRANCH_PX: usize = 8;
+/// Scale of the width profile, as a fraction of its branch's length: at a
+/// twentieth of a pixel's footprint (a 0.2 mm crack seen at 4 mm per pixel)
+/// one pixel's darkening is mostly sensor noise, so finer profiles are noise.
+const PROFILE_SCALE: f64 = 0.5;
 
 /// Widths from photometry, metres.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -74,28 +76,22 @@ pub fn photometric_width(
                 })
         })
         .collect();
-    let to_region = distance_sq(region, w, h);
-    let band: Vec<bool> = (0..w * h)
-        .map(|p| to_region[p] <= BAND_PX * BAND_PX && same_surface[p])
-        .collect();
+    // The covered area is summed over the mask's own pixels: a crack narrower
+    // than a pixel darkens only the pixels it crosses, and every pixel beyond
+    // would add its noise and none of the crack.
+    let crack_px: Vec<bool> = (0..w * h).map(|p| region[p] && same_surface[p]).collect();
     let keep: Vec<f32> = (0..w * h)
-        .map(|p| {
-            if same_surface[p] && to_region[p] > BAND_PX * BAND_PX {
-                1.0
-            } else {
-                0.0
-            }
-        })
+        .map(|p| f32::from(u8::from(same_surface[p] && !region[p])))
         .collect();
     let yk: Vec<f32> = y.iter().zip(&keep).map(|(a, k)| a * k).collect();
     let (num, den) = (
         gaussian(&yk, w, h, SURROUND_SIGMA),
         gaussian(&keep, w, h, SURROUND_SIGMA),
     );
-    // Covered area per band pixel: darkening over contrast times footprint.
+    // Covered area per crack pixel: darkening over contrast times footprint.
     let mut covered = vec![0.0f64; w * h];
     let mut area_m2 = 0.0;
-    for p in (0..w * h).filter(|&p| band[p] && map.valid[p]) {
+    for p in (0..w * h).filter(|&p| crack_px[p]) {
         if den[p] < 0.05 {
             return None;
         }
@@ -108,45 +104,14 @@ pub fn photometric_width(
         area_m2 += covered[p];
     }
     let skel = zhang_suen(region, w, h);
-    let skel_px: Vec<usize> = (0..w * h).filter(|&p| skel[p]).collect();
-    let per_pixel = length_m / skel_px.len().max(1) as f64;
-    let near_skel = distance_sq(&skel, w, h);
-    let mut local = Vec::with_capacity(skel_px.len());
-    let r = LOCAL_PX as isize;
-    for &s in &skel_px {
-        let (sx, sy) = ((s % w) as isize, (s / w) as isize);
-        let (mut a, mut n) = (0.0, 0usize);
-        for dy in -r..=r {
-            for dx in -r..=r {
-                let (x, yy) = (sx + dx, sy + dy);
-                if x < 0
-                    || yy < 0
-                    || x >= w as isize
-                    || yy >= h as isize
-                    || dx * dx + dy * dy > r * r
-                {
-                    continue;
-                }
-                let q = yy as usize * w + x as usize;
-                // Band pixels count where this stretch of centre line is the nearest.
-                if band[q] && near_skel[q] <= BAND_PX * BAND_PX * 4.0 {
-                    a += covered[q];
-                }
-                n += usize::from(skel[q]);
-            }
-        }
-        if n >= (LOCAL_PX as usize) {
-            local.push(a / (n as f64 * per_pixel));
-        }
-    }
-    // A high percentile, not the maximum: the maximum of noisy local sums is
-    // biased up by the surface texture under the band.
-    local.sort_by(f64::total_cmp);
-    let max_width_m = local
-        .get((local.len() as f64 * MAX_PERCENTILE) as usize)
-        .or(local.last())
-        .copied()
-        .unwrap_or(0.0);
+    let max_width_m = width_samples(&skel, &covered, map)
+        .iter()
+        .filter(|b| b.len() >= MIN_BRANCH_PX)
+        .filter_map(|b| {
+            let length = b.last()?.arc_m;
+            max_local_linear_width(b, (PROFILE_SCALE * length).max(1e-6))
+        })
+        .fold(0.0f64, f64::max);
     Some(PhotometricWidth {
         mean_width_m: area_m2 / length_m,
         max_width_m,
