@@ -2,7 +2,8 @@
 """Trains twinvault's compact crack segmenter on CrackForest and exports it to ONNX.
 
 A developer tool, not part of CI or the README's two commands: it needs PyTorch
-(PyPI's `torch` runs on CPU; ~5 GB and ~7 minutes to install). Offline once installed.
+(PyPI's `torch` runs on CPU; ~5 GB and ~7 minutes to install). Offline once installed;
+the six models take about 18 minutes on 2 cores (1000 steps each).
 
     python3 -m venv ~/.cache/twinvault-train-venv
     ~/.cache/twinvault-train-venv/bin/pip install torch onnx onnxscript numpy pillow \
@@ -230,8 +231,8 @@ def write_probe(names, images, all_model_path):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--epochs", type=int, default=16)
-    ap.add_argument("--steps-per-epoch", type=int, default=8)
+    ap.add_argument("--epochs", type=int, default=50)
+    ap.add_argument("--steps-per-epoch", type=int, default=20)
     ap.add_argument("--batch", type=int, default=8)
     ap.add_argument("--crop", type=int, default=128)
     ap.add_argument("--lr", type=float, default=4e-3)
