@@ -123,5 +123,5 @@ fn a_fold_model_finds_cracks_on_images_it_never_saw() {
     );
 }
 
-/// Under the measured F1 of these three images (0.950), to catch a regression.
+/// Under the measured F1 of these three images (0.936), to catch a regression.
 const F1_FLOOR: f64 = 0.9;

@@ -8,7 +8,10 @@ the six models take about 18 minutes on 2 cores (1000 steps each).
     python3 -m venv ~/.cache/twinvault-train-venv
     ~/.cache/twinvault-train-venv/bin/pip install torch onnx onnxscript numpy pillow \
         onnxruntime==1.31.1
-    nice -n 5 ~/.cache/twinvault-train-venv/bin/python tools/segment/train_crack_model.py
+    twinvault synth --scene bridge --seed 11 --closeups 4 --out /tmp/crack-synth/bridge-11
+    twinvault synth --scene tunnel --seed 12 --closeups 4 --out /tmp/crack-synth/tunnel-12
+    nice -n 5 ~/.cache/twinvault-train-venv/bin/python tools/segment/train_crack_model.py \
+        --synthetic /tmp/crack-synth/bridge-11 /tmp/crack-synth/tunnel-12
 
 Data: the 70 training images of ../shared/data/crackforest/train (480x320 JPEG,
 masks 255 = crack); the rest of CrackForest is a held-out test set and is never read.
@@ -18,6 +21,13 @@ and image i belongs to fold i mod 5 (001.jpg, 006.jpg, ... are fold 0). The fold
 model trains on the other four folds; its probability threshold is the one that
 maximises pooled F1 (2-pixel tolerance) on those training images, so the fold-k
 images are never used to fit or tune it. A final model trains on all 70 the same way.
+
+Synthetic defects (`--synthetic`): every frame of the given `twinvault synth` folders,
+with the ground-truth crack instances as its mask, joins every model's training crops
+(30 % of them, `--synthetic-share`). The seeds above are not the benchmark's (bench
+diagnose scores the bridge of seed 3). They teach the model that formwork joints, element
+edges and grass are not cracks; the thresholds and the cross-validation stay on
+CrackForest images only.
 
 Model: a three-level U-Net (8-16-32 channels, a 64-channel bottleneck, ~0.12 M
 parameters; `--widths`). Input `image` float32 NCHW RGB, (pixel / 255 - mean) / std with the
@@ -105,6 +115,27 @@ def load_data():
     return names, images, masks
 
 
+def load_synthetic(dirs):
+    """Every frame of each `twinvault synth` folder with its crack mask (the
+    ground-truth instances whose class is crack), and what each folder is."""
+    images, masks, sources = [], [], []
+    for d in map(pathlib.Path, dirs):
+        config = json.loads((d / "scene.json").read_text())["config"]
+        frames = 0
+        for epoch in sorted(d.glob("epoch_*")):
+            defects = json.loads((epoch / "gt" / "defects.json").read_text())["defects"]
+            cracks = [x["id"] for x in defects if x["class"] == "crack"]
+            for f in sorted((epoch / "images").glob("*.png")):
+                instances = np.asarray(Image.open(epoch / "gt" / "instances" / f.name))
+                images.append(np.asarray(Image.open(f).convert("RGB")))
+                masks.append(np.isin(instances, cracks))
+                frames += 1
+        sources.append({"scene": config["scene"], "seed": config["seed"], "views": config["views"],
+                        "closeups": config["closeups"], "epochs": config["epochs"],
+                        "size": [config["width"], config["height"]], "frames": frames})
+    return images, masks, sources
+
+
 def normalise(rgb):
     """uint8 HxWx3 -> float32 3xHxW as the ONNX model expects."""
     x = rgb.astype(np.float32) / 255.0
@@ -112,11 +143,14 @@ def normalise(rgb):
     return np.ascontiguousarray(x.transpose(2, 0, 1))
 
 
-def batches(images, masks, rng, crop, batch, steps):
-    """Random augmented crops: `steps` batches of (x, y)."""
+def batches(sets, rng, crop, batch, steps):
+    """Random augmented crops: `steps` batches of (x, y); `sets` are (images,
+    masks, share) and each crop comes from a set with probability `share`."""
+    shares = np.array([share for _, _, share in sets], np.float64)
     for _ in range(steps):
         xs, ys = [], []
         for _ in range(batch):
+            images, masks, _ = sets[rng.choice(len(sets), p=shares / shares.sum())]
             i = rng.integers(len(images))
             img, m = images[i], masks[i]
             h, w = m.shape
@@ -142,17 +176,18 @@ def loss_fn(logits, y, pos_weight):
     return bce + dice
 
 
-def train(images, masks, seed, args):
+def train(sets, seed, args):
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
     model = CrackUNet(tuple(args.widths))
-    crack_share = float(np.mean([m.mean() for m in masks]))
+    crack_share = float(sum(share * np.mean([m.mean() for m in masks]) for _, masks, share in sets)
+                        / sum(share for _, _, share in sets))
     pos_weight = torch.tensor([min(args.pos_weight, (1 - crack_share) / crack_share)])
     opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=1e-4)
     steps = args.epochs * args.steps_per_epoch
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=args.lr, total_steps=steps)
     model.train()
-    for step, (x, y) in enumerate(batches(images, masks, rng, args.crop, args.batch, steps)):
+    for step, (x, y) in enumerate(batches(sets, rng, args.crop, args.batch, steps)):
         loss = loss_fn(model.logits(x), y, pos_weight)
         opt.zero_grad()
         loss.backward()
@@ -240,11 +275,16 @@ def main():
     ap.add_argument("--widths", type=int, nargs=4, default=[8, 16, 32, 64])
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--models", default="0,1,2,3,4,all", help="which of fold0..4 and all to train")
+    ap.add_argument("--synthetic", nargs="*", default=[],
+                    help="folders written by `twinvault synth`, added to every model's training crops")
+    ap.add_argument("--synthetic-share", type=float, default=0.3,
+                    help="the share of training crops drawn from the synthetic frames")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     torch.use_deterministic_algorithms(True)
     OUT.mkdir(parents=True, exist_ok=True)
     names, images, masks = load_data()
+    synth_images, synth_masks, synth_sources = load_synthetic(args.synthetic)
     fold_of = [i % FOLDS for i in range(len(names))]
     manifest_path = OUT / "MANIFEST.json"
     manifest = json.loads(manifest_path.read_text()) if manifest_path.exists() else {"models": {}}
@@ -255,8 +295,11 @@ def main():
         name = "all.onnx" if held is None else f"fold{held}.onnx"
         print(f"{name}: training on {len(train_idx)} images", flush=True)
         start = time.time()
-        model = train([images[i] for i in train_idx], [masks[i] for i in train_idx],
-                      SEED + (FOLDS if held is None else held), args)
+        sets = [([images[i] for i in train_idx], [masks[i] for i in train_idx], 1.0)]
+        if synth_images:
+            share = args.synthetic_share
+            sets = [(sets[0][0], sets[0][1], 1.0 - share), (synth_images, synth_masks, share)]
+        model = train(sets, SEED + (FOLDS if held is None else held), args)
         seconds = time.time() - start
         t, train_f1 = best_threshold(probabilities(model, [images[i] for i in train_idx]),
                                      [masks[i] for i in train_idx])
@@ -277,11 +320,11 @@ def main():
         if held is None:
             write_probe(names, images, OUT / name)
         params = sum(p.numel() for p in model.parameters())
-        manifest.update(describe(args, names, fold_of, params))
+        manifest.update(describe(args, names, fold_of, params, synth_sources))
         manifest_path.write_text(json.dumps(manifest, indent=1) + "\n")
 
 
-def describe(args, names, fold_of, params):
+def describe(args, names, fold_of, params, synth_sources):
     return {
         "task": "crack segmentation (binary, per pixel)",
         "source_data": "CrackForest training images 001-070 (../shared/data/crackforest/train); "
@@ -300,7 +343,9 @@ def describe(args, names, fold_of, params):
                      "crop": args.crop, "lr_max": args.lr, "optimizer": "AdamW + one-cycle",
                      "loss": f"BCE (pos_weight <= {args.pos_weight}) + soft Dice",
                      "augmentation": "random crop, 90-degree turns, flips, brightness/contrast",
-                     "threads": args.threads, "synthetic_defects": False},
+                     "threads": args.threads,
+                     "synthetic_defects": {"share_of_crops": args.synthetic_share, "sources": synth_sources}
+                     if synth_sources else False},
         "exporter": "torch.onnx.export(dynamo=True), dynamic H and W (multiples of 8)",
         "versions": {p: md.version(p) for p in ["torch", "onnx", "onnxscript", "onnxruntime", "numpy", "pillow"]},
         "python": platform.python_version(),
