@@ -1,5 +1,5 @@
 //! A crack's width along its centre line, and its maximum read off a smoothed
-//! profile. Each band pixel's covered area goes to its nearest centre-line
+//! profile. Each crack pixel's covered area goes to its nearest centre-line
 //! pixel; each branch of the centre line then holds (arc length, area, length
 //! element) samples, and a local linear fit over them is the width at each
 //! point. A local linear fit, not a moving mean: at the crack's ends, where a
@@ -20,7 +20,7 @@ pub struct ProfileSample {
     pub step_m: f64,
 }
 
-/// Search radius (pixels) for a band pixel's nearest centre-line pixel.
+/// Search radius (pixels) for a crack pixel's nearest centre-line pixel.
 const NEAREST_PX: isize = 5;
 
 /// The samples of each branch of skeleton `skel`, with `covered` (m² per pixel,
@@ -103,10 +103,10 @@ pub fn max_local_linear_width(samples: &[ProfileSample], sigma_m: f64) -> Option
             (s0, s1, s2) = (s0 + k, s1 + k * d, s2 + k * d * d);
             (t0, t1) = (t0 + k * width, t1 + k * d * width);
         }
-        let det = s0 * s2 - s1 * s1;
         if s0 <= 0.0 {
             continue;
         }
+        let det = s0 * s2 - s1 * s1;
         // Too few samples on one side to fit a slope: the weighted mean.
         let fit = if det > 1e-12 * s0 * s0 * sigma_m * sigma_m {
             (s2 * t0 - s1 * t1) / det
