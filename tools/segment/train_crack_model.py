@@ -3,7 +3,7 @@
 
 A developer tool, not part of CI or the README's two commands: it needs PyTorch
 (PyPI's `torch` runs on CPU; ~5 GB and ~7 minutes to install). Offline once installed;
-the six models take about 18 minutes on 2 cores (1000 steps each).
+the six models take about 20 minutes on 2 cores (1000 steps each).
 
     python3 -m venv ~/.cache/twinvault-train-venv
     ~/.cache/twinvault-train-venv/bin/pip install torch onnx onnxscript numpy pillow \
@@ -120,6 +120,8 @@ def load_synthetic(dirs):
     ground-truth instances whose class is crack), and what each folder is."""
     images, masks, sources = [], [], []
     for d in map(pathlib.Path, dirs):
+        if not (d / "scene.json").is_file():
+            raise SystemExit(f"{d / 'scene.json'}: missing; --synthetic takes folders written by twinvault synth")
         config = json.loads((d / "scene.json").read_text())["config"]
         frames = 0
         for epoch in sorted(d.glob("epoch_*")):
@@ -280,6 +282,8 @@ def main():
     ap.add_argument("--synthetic-share", type=float, default=0.3,
                     help="the share of training crops drawn from the synthetic frames")
     args = ap.parse_args()
+    if not 0.0 < args.synthetic_share < 1.0:
+        raise SystemExit(f"--synthetic-share {args.synthetic_share}: must lie between 0 and 1")
     torch.set_num_threads(args.threads)
     torch.use_deterministic_algorithms(True)
     OUT.mkdir(parents=True, exist_ok=True)
