@@ -50,46 +50,52 @@ fn row_json(row: &Table4Row, times: &[Duration]) -> serde_json::Value {
     v
 }
 
+/// What adds a part's keys to the report (given `--cases`), and what prints them.
+type AddKeys = fn(Option<&Path>, &mut serde_json::Value) -> anyhow::Result<()>;
+type Summary = fn(&serde_json::Value) -> String;
+
 /// The parts of `bench diagnose`, in the order they run.
-const PARTS: [&str; 4] = ["table4", "crackforest", "synthetic", "retrieval"];
+const PARTS: [(&str, AddKeys, Summary); 4] = [
+    ("table4", table4, table4_summary),
+    // Cracks on real images: the CrackForest cross-validation's keys.
+    (
+        "crackforest",
+        |_, r| super::segment_cv::add_keys(r),
+        super::segment_cv::summary,
+    ),
+    (
+        "synthetic",
+        |_, r| super::synthetic::add_keys(r),
+        super::synthetic::summary,
+    ),
+    (
+        "retrieval",
+        |_, r| super::retrieval::run(r),
+        super::retrieval::summary,
+    ),
+];
 
 pub fn run(cases_file: Option<&Path>, parts: &[String], out: Output) -> anyhow::Result<()> {
-    if let Some(unknown) = parts.iter().find(|p| !PARTS.contains(&p.as_str())) {
+    if let Some(unknown) = parts
+        .iter()
+        .find(|p| !PARTS.iter().any(|(name, ..)| name == p))
+    {
+        let names: Vec<&str> = PARTS.iter().map(|(name, ..)| *name).collect();
         anyhow::bail!(
             "--parts: unknown part {unknown:?}; the parts are {}",
-            PARTS.join(", ")
+            names.join(", ")
         );
     }
-    let wanted = |part: &str| parts.iter().any(|p| p == part);
-    let mut report = json!({ "parts": PARTS.iter().filter(|p| wanted(p)).collect::<Vec<_>>() });
-    if wanted("table4") {
-        table4(cases_file, &mut report)?;
-    }
-    // Cracks on real images: the CrackForest cross-validation's keys.
-    if wanted("crackforest") {
-        super::segment_cv::add_keys(&mut report)?;
-    }
-    if wanted("synthetic") {
-        super::synthetic::add_keys(&mut report)?;
-    }
-    if wanted("retrieval") {
-        super::retrieval::run(&mut report)?;
+    let wanted: Vec<_> = PARTS
+        .iter()
+        .filter(|(name, ..)| parts.iter().any(|p| p == name))
+        .collect();
+    let mut report = json!({ "parts": wanted.iter().map(|(name, ..)| name).collect::<Vec<_>>() });
+    for (_, add_keys, _) in &wanted {
+        add_keys(cases_file, &mut report)?;
     }
     out.emit(&report, |r| {
-        let mut s = String::new();
-        if wanted("table4") {
-            s += &table4_summary(r);
-        }
-        if wanted("crackforest") {
-            s += &super::segment_cv::summary(r);
-        }
-        if wanted("synthetic") {
-            s += &super::synthetic::summary(r);
-        }
-        if wanted("retrieval") {
-            s += &super::retrieval::summary(r);
-        }
-        s
+        wanted.iter().map(|(_, _, summary)| summary(r)).collect()
     })
 }
 
