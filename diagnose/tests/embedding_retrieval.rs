@@ -45,8 +45,11 @@ fn rust_embeddings_match_the_python_export() {
         println!("sentence {i}: cosine to python int8 {int8:.5}, fp32 {fp32:.5}, torch {torch:.5}");
         assert_eq!(v.len(), 384);
         assert!((norm - 1.0).abs() < 1e-4, "norm {norm}");
+        // ONNX Runtime's int8 kernels differ by CPU: on an AVX2-only EPYC the
+        // fixture's int8 vectors (exported elsewhere) are matched at 0.986–0.990,
+        // by Python's onnxruntime there as by this crate, so the bound is 0.98.
         assert!(
-            int8 >= 0.99,
+            int8 >= 0.98,
             "sentence {i}: cosine {int8} to the Python int8 output"
         );
         assert!(
