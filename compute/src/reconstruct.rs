@@ -28,6 +28,11 @@ pub struct ReconstructOptions {
     pub saliency: SaliencyConfig,
     /// Plane-sweep stereo depths between the views anchor the geometry.
     pub stereo_depth: bool,
+    /// Match on the enhanced luminance rather than the photographs' own:
+    /// off by default, since the enhancement's gains lift sensor noise with
+    /// the weak texture (full-size bridge, 5 views: median depth error of the
+    /// cross-checked matches inside the box 8.2 % enhanced, 4.3 % raw).
+    pub stereo_on_enhanced: bool,
     pub stereo: StereoConfig,
     pub train: TrainConfig,
     /// Opacity over one voxel at which the surface is extracted.
@@ -43,6 +48,7 @@ impl Default for ReconstructOptions {
             enhance: EnhanceConfig::default(),
             saliency: SaliencyConfig::default(),
             stereo_depth: true,
+            stereo_on_enhanced: false,
             stereo: StereoConfig::default(),
             train: TrainConfig::default(),
             surface_alpha: 0.5,
@@ -145,21 +151,31 @@ pub fn prepare_views(inputs: &[InputView], options: &ReconstructOptions) -> Vec<
         })
         .collect();
     if options.stereo_depth {
-        add_stereo_depths(&mut views, &options.stereo, &options.train.bounds);
+        let lumas: Vec<Vec<f32>> = if options.stereo_on_enhanced {
+            views.iter().map(|v| v.aux.clone()).collect()
+        } else {
+            inputs.iter().map(|v| v.image.luminance()).collect()
+        };
+        add_stereo_depths(&mut views, &lumas, &options.stereo, &options.train.bounds);
     }
     views
 }
 
-/// Plane-sweeps every view against the others on the processed luminance
-/// (the enhanced image carries the weak texture the matcher needs).
-fn add_stereo_depths(views: &mut [TrainView], config: &StereoConfig, bounds: &[[f64; 3]; 2]) {
+/// Plane-sweeps every view against the others on `lumas` (one per view).
+fn add_stereo_depths(
+    views: &mut [TrainView],
+    lumas: &[Vec<f32>],
+    config: &StereoConfig,
+    bounds: &[[f64; 3]; 2],
+) {
     let range = |_: usize, ray: &Ray| ray_box(bounds, ray);
     let depths: Vec<Vec<StereoDepth>> = {
         let stereo: Vec<StereoView<'_>> = views
             .iter()
-            .map(|v| StereoView {
+            .zip(lumas)
+            .map(|(v, luma)| StereoView {
                 camera: &v.camera,
-                luma: &v.aux,
+                luma,
             })
             .collect();
         let raw: Vec<_> = (0..views.len())

@@ -12,6 +12,7 @@ mod priors;
 mod refine;
 mod regularize;
 mod render;
+mod smooth;
 mod stage;
 mod train;
 

@@ -1,6 +1,7 @@
 //! Empty-space skipping: which blocks of the grid may hold matter, so rays
 //! step over the rest without reading voxels.
 
+use super::camera::PinholeCamera;
 use super::grid::{CHANNELS, DENSITY, VoxelField};
 
 /// One bit per block of `block³` voxels.
@@ -50,13 +51,68 @@ impl Occupancy {
                 }
             }
         }
-        let v = field.voxel_size();
+        Self::over(field, block, dims, bits)
+    }
+
+    /// Blocks holding a voxel centre that at least `min_views` of `cameras`
+    /// see (inside the image, farther than `near`). Matter seen by one view
+    /// only is unconstrained by the others: few-view fits paint each image onto
+    /// fog in front of its own camera there, so rays skip such blocks.
+    pub fn covisible(
+        field: &VoxelField,
+        cameras: &[PinholeCamera],
+        block: usize,
+        min_views: usize,
+        near: f64,
+    ) -> Self {
+        let d = field.dims();
+        let dims = d.map(|n| n.div_ceil(block));
+        let mut bits = vec![false; dims[0] * dims[1] * dims[2]];
+        for z in 0..d[2] {
+            for y in 0..d[1] {
+                for x in 0..d[0] {
+                    let b = ((z / block) * dims[1] + y / block) * dims[0] + x / block;
+                    if bits[b] {
+                        continue;
+                    }
+                    let p = field.centre(x, y, z).map(f64::from);
+                    let seen = cameras
+                        .iter()
+                        .filter(|c| {
+                            c.project(p).is_some_and(|(u, v, depth)| {
+                                depth > near
+                                    && (0.0..c.width as f64).contains(&u)
+                                    && (0.0..c.height as f64).contains(&v)
+                            })
+                        })
+                        .count();
+                    bits[b] = seen >= min_views;
+                }
+            }
+        }
+        Self::over(field, block, dims, bits)
+    }
+
+    /// Blocks of `block³` voxels of `field`, `dims` of them, flagged by `bits`.
+    fn over(field: &VoxelField, block: usize, dims: [usize; 3], bits: Vec<bool>) -> Self {
         Self {
             block,
             dims,
             origin: field.grid.origin.map(|o| o as f32),
-            inv_block_size: 1.0 / (v * block as f32),
+            inv_block_size: 1.0 / (field.voxel_size() * block as f32),
             bits,
+        }
+    }
+
+    /// Keeps only the blocks `other` marks too (the same field and block size).
+    pub fn intersect(&mut self, other: &Occupancy) {
+        assert_eq!(
+            (self.block, self.dims),
+            (other.block, other.dims),
+            "occupancies of different grids"
+        );
+        for (a, b) in self.bits.iter_mut().zip(&other.bits) {
+            *a &= *b;
         }
     }
 
@@ -96,5 +152,50 @@ impl Occupancy {
 
     pub fn block(&self) -> usize {
         self.block
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 50×50 pixel camera at `(-2, y, 2)` looking along +x (28° field of view).
+    fn camera_at(y: f64) -> PinholeCamera {
+        PinholeCamera {
+            fx: 100.0,
+            fy: 100.0,
+            cx: 25.0,
+            cy: 25.0,
+            width: 50,
+            height: 50,
+            // Columns: right −y, down −z, forward +x.
+            c2w: [
+                [0.0, 0.0, 1.0, -2.0],
+                [-1.0, 0.0, 0.0, y],
+                [0.0, -1.0, 0.0, 2.0],
+                [0.0, 0.0, 0.0, 1.0],
+            ],
+        }
+    }
+
+    #[test]
+    fn only_what_two_views_see_is_covisible() {
+        let field = VoxelField::empty([8, 8, 8], [0.0; 3], 0.5, 1e-4);
+        let cams = [camera_at(1.0), camera_at(3.0)];
+        let two = Occupancy::covisible(&field, &cams, 1, 2, 0.2);
+        let one = Occupancy::covisible(&field, &cams, 1, 1, 0.2);
+        // Near the cameras their frusta do not overlap yet; far off they do.
+        let near_a = field.centre(0, 2, 4);
+        let far_between = field.centre(7, 4, 4);
+        assert!(one.is_occupied(near_a));
+        assert!(!two.is_occupied(near_a));
+        assert!(two.is_occupied(far_between));
+        // A point neither camera sees is empty for either threshold.
+        let outside = field.centre(0, 7, 0);
+        assert!(!one.is_occupied(outside));
+        let mut both = Occupancy::from_field(&field, 1, 0.5, 0.0);
+        both.intersect(&two);
+        assert_eq!(both.fraction(), two.fraction());
+        assert!(two.fraction() < one.fraction());
     }
 }

@@ -73,6 +73,8 @@ pub fn refine_region(
         gamma_plane: 0.0,
         gamma_line: 0.0,
         tv_density: config.lambda_smooth,
+        // Patches are drawn over whole images, mostly outside the window.
+        patch_smoothness: 0.0,
         depth_rays_per_batch: config.depth_rays_per_batch,
         depth_weight: config.depth_weight,
         near: parent.settings.near,
@@ -102,7 +104,8 @@ pub fn refine_region(
         &stage,
         &mut out.field,
         &mut out.background,
-        Some((&occupancy, &priors)),
+        Some(&occupancy),
+        Some(&priors),
         &mut rng,
         progress,
     )?;

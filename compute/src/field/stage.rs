@@ -1,6 +1,7 @@
 //! One stage of coarse-to-fine training: batches of rays drawn from the
-//! sampling distribution, rendered and back-propagated on every thread, the
-//! regularisers added, and a sparse Adam step.
+//! sampling distribution, rendered and back-propagated on every thread, pixel
+//! patches rendered for the depth-smoothness term, the regularisers added,
+//! and a sparse Adam step.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -14,7 +15,8 @@ use super::grid::VoxelField;
 use super::occupancy::Occupancy;
 use super::priors::{GeometryPriors, add_line_loss, add_plane_loss};
 use super::regularize::add_total_variation;
-use super::render::{RayGradient, RayScratch, backward_ray, render_ray};
+use super::render::{RayGradient, RayOutput, RayScratch, RenderSettings, backward_ray, render_ray};
+use super::smooth::patch_smoothness;
 use super::train::{StageConfig, TrainConfig, TrainError, TrainProgress, TrainView, settings_for};
 use crate::freq::RaySampler;
 
@@ -40,7 +42,8 @@ impl Stage<'_> {
         stage: &StageConfig,
         field: &mut VoxelField,
         background: &mut Background,
-        fine: Option<(&Occupancy, &GeometryPriors)>,
+        occupancy: Option<&Occupancy>,
+        priors: Option<&GeometryPriors>,
         rng: &mut ChaCha8Rng,
         progress: &mut dyn FnMut(TrainProgress),
     ) -> Result<f32, TrainError> {
@@ -57,7 +60,12 @@ impl Stage<'_> {
             stage.lr_colour,
         );
         let mut mse = 0.0;
-        let sparsity = self.config.gamma_sparse;
+        let smoothing = self.config.patch_smoothness > 0.0
+            && self.config.patches_per_batch > 0
+            && self
+                .views
+                .iter()
+                .all(|v| v.camera.width.min(v.camera.height) >= self.config.patch_size);
         for it in 0..stage.iterations {
             if self.cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
                 return Err(TrainError::Cancelled);
@@ -73,7 +81,6 @@ impl Stage<'_> {
                 }
             }
             let chunk = batch.len().div_ceil(threads);
-            let occupancy = fine.map(|f| f.0);
             let scale = 1.0 / batch.len() as f32;
             let (field_ref, bg_ref) = (&*field, &*background);
             let errors: Vec<f32> = bufs
@@ -97,38 +104,52 @@ impl Stage<'_> {
                             offset,
                             &mut scratch,
                         );
-                        let target = view.rgb[p];
-                        let mut g = RayGradient {
-                            sparsity: sparsity * scale,
-                            near_penalty: self.config.near_penalty * scale,
-                            near_penalty_reach: self.config.near_penalty_reach,
-                            distortion: self.config.gamma_distortion * scale,
-                            ..RayGradient::default()
-                        };
-                        for ((gc, o), t) in g.rgb.iter_mut().zip(out.rgb).zip(target) {
-                            let d = o - t;
-                            err += d * d;
-                            *gc = 2.0 * d * scale;
-                        }
-                        let da = out.aux - view.aux[p];
-                        g.aux = 2.0 * self.config.aux_weight * da * scale;
-                        if let Some(t) = depth {
-                            g.depth = 2.0 * self.config.depth_weight * (out.depth - t) * scale;
-                            g.front = self.config.free_space_weight * scale;
-                            g.front_cutoff = t - self.config.front_margin;
-                        }
+                        let (g, e) = self.ray_gradient(&out, view, p, scale, depth);
+                        err += e;
                         backward_ray(field_ref, &settings, &scratch, &g, buf);
                     }
                     err
                 })
                 .collect();
+            if smoothing {
+                let patches: Vec<(usize, usize, usize, f32)> = (0..self.config.patches_per_batch)
+                    .map(|_| {
+                        let v = rng.gen_range(0..self.views.len());
+                        let c = &self.views[v].camera;
+                        let k = self.config.patch_size;
+                        (
+                            v,
+                            rng.gen_range(0..=c.width - k),
+                            rng.gen_range(0..=c.height - k),
+                            rng.gen_range(0.0..1.0),
+                        )
+                    })
+                    .collect();
+                let chunk = patches.len().div_ceil(threads);
+                bufs.par_iter_mut()
+                    .zip(patches.par_chunks(chunk))
+                    .for_each(|(buf, ps)| {
+                        for &(v, x0, y0, offset) in ps {
+                            self.patch_step(
+                                field_ref,
+                                bg_ref,
+                                occupancy,
+                                &settings,
+                                (v, x0, y0),
+                                offset,
+                                scale,
+                                buf,
+                            );
+                        }
+                    });
+            }
             // Deterministic merge order: buffer 0 absorbs the others in turn.
             let (first, rest) = bufs.split_first_mut().expect("at least one buffer");
             for b in rest {
                 first.absorb(b);
             }
             add_total_variation(field, first, self.config.tv_density);
-            if let Some((_, priors)) = fine {
+            if let Some(priors) = priors {
                 add_plane_loss(field, &priors.plane, self.config.gamma_plane, first);
                 add_line_loss(
                     field,
@@ -156,6 +177,84 @@ impl Stage<'_> {
             }
         }
         Ok(mse)
+    }
+
+    /// The loss gradient of one rendered training ray and its squared RGB error:
+    /// photometric, auxiliary, the per-sample regularisers, and the stereo
+    /// depth and free space in front of it when the ray has one.
+    fn ray_gradient(
+        &self,
+        out: &RayOutput,
+        view: &TrainView,
+        p: usize,
+        scale: f32,
+        depth: Option<f32>,
+    ) -> (RayGradient, f32) {
+        let c = self.config;
+        let mut g = RayGradient {
+            sparsity: c.gamma_sparse * scale,
+            near_penalty: c.near_penalty * scale,
+            near_penalty_reach: c.near_penalty_reach,
+            distortion: c.gamma_distortion * scale,
+            ..RayGradient::default()
+        };
+        let mut err = 0.0;
+        for ((gc, o), t) in g.rgb.iter_mut().zip(out.rgb).zip(view.rgb[p]) {
+            let d = o - t;
+            err += d * d;
+            *gc = 2.0 * d * scale;
+        }
+        g.aux = 2.0 * c.aux_weight * (out.aux - view.aux[p]) * scale;
+        if let Some(t) = depth {
+            g.depth = 2.0 * c.depth_weight * (out.depth - t) * scale;
+            g.front = c.free_space_weight * scale;
+            g.front_cutoff = t - c.front_margin;
+        }
+        (g, err)
+    }
+
+    /// Renders one `patch_size²` pixel patch of view `v` from `(x0, y0)`,
+    /// and adds its rays' photometric gradients and the patch's depth
+    /// smoothness to `buf`.
+    #[allow(clippy::too_many_arguments)]
+    fn patch_step(
+        &self,
+        field: &VoxelField,
+        background: &Background,
+        occupancy: Option<&Occupancy>,
+        settings: &RenderSettings,
+        (v, x0, y0): (usize, usize, usize),
+        offset: f32,
+        scale: f32,
+        buf: &mut GradBuf,
+    ) {
+        let k = self.config.patch_size;
+        let view = &self.views[v];
+        let cam = &view.camera;
+        let fwd = cam.forward();
+        let mut scratches: Vec<RayScratch> = (0..k * k).map(|_| RayScratch::default()).collect();
+        let mut rays = Vec::with_capacity(k * k);
+        let (mut inv, mut luma) = (Vec::with_capacity(k * k), Vec::with_capacity(k * k));
+        for (n, scratch) in scratches.iter_mut().enumerate() {
+            let (x, y) = (x0 + n % k, y0 + n / k);
+            let p = y * cam.width + x;
+            let ray = cam.ray(x, y);
+            let out = render_ray(
+                field, background, occupancy, &ray, settings, offset, scratch,
+            );
+            let cos = (0..3).map(|a| f64::from(ray.dir[a]) * fwd[a]).sum::<f64>() as f32;
+            inv.push(1.0 / (out.depth * cos).max(1e-3));
+            luma.push(view.aux[p]);
+            rays.push((self.ray_gradient(&out, view, p, scale, None).0, cos));
+        }
+        let weight = self.config.patch_smoothness / self.config.patches_per_batch as f32;
+        let (_, d_inv) = patch_smoothness(&inv, &luma, k, weight, self.config.patch_edge_sigma);
+        for (n, scratch) in scratches.iter().enumerate() {
+            let (mut g, cos) = rays[n];
+            // s = 1/(t·cos), so ∂s/∂t = −cos·s².
+            g.depth += d_inv[n] * -cos * inv[n] * inv[n];
+            backward_ray(field, settings, scratch, &g, buf);
+        }
     }
 
     /// (view, pixel within the view) of a global pixel index.

@@ -65,6 +65,14 @@ pub struct TrainConfig {
     /// metres of the camera (0 switches it off).
     pub near_penalty: f32,
     pub near_penalty_reach: f32,
+    /// Weight of the depth smoothness of `patches_per_batch` rendered pixel
+    /// patches of `patch_size²` pixels (see `smooth`; 0 switches it off); a
+    /// term falls by a factor e per `patch_edge_sigma` of luminance change
+    /// across it (an image edge may be a depth edge).
+    pub patch_smoothness: f32,
+    pub patches_per_batch: usize,
+    pub patch_size: usize,
+    pub patch_edge_sigma: f32,
     /// Rays with a stereo depth added to every batch.
     pub depth_rays_per_batch: usize,
     /// Weight of (rendered depth − stereo depth)² on those rays.
@@ -75,6 +83,8 @@ pub struct TrainConfig {
     pub front_margin: f32,
     /// Lattice step, pixels, of the stereo depths (for the plane fits).
     pub depth_lattice: usize,
+    /// Matter is fitted only where this many views (or all, when fewer) see it.
+    pub min_covisible_views: usize,
     /// Opacity of one voxel of the initial field.
     pub alpha_init: f32,
     pub near: f32,
@@ -113,11 +123,22 @@ impl Default for TrainConfig {
             gamma_distortion: 0.03,
             near_penalty: 1e-2,
             near_penalty_reach: 1.0,
+            // Quick 5-view bridge: held-out PSNR +0.6 to +1.6 dB per view at 1
+            // (F1 unchanged); 10 over-smooths (F1 0.097 -> 0.054).
+            patch_smoothness: 1.0,
+            patches_per_batch: 64,
+            patch_size: 4,
+            patch_edge_sigma: 0.05,
             depth_rays_per_batch: 1024,
-            depth_weight: 0.05,
-            free_space_weight: 0.5,
+            // 0.05 and 0.5 before the stereo matched the raw photographs; full-size
+            // 5-view bridge now: F1@10cm 0.125 -> 0.130, PSNR unchanged.
+            depth_weight: 0.5,
+            free_space_weight: 1.0,
             front_margin: 0.15,
             depth_lattice: 4,
+            // Quick 5-view bridge: F1@10cm 0.091 -> 0.099, held-out PSNR +0.4 dB
+            // per view, half the time (fewer blocks sampled).
+            min_covisible_views: 2,
             alpha_init: 1e-4,
             near: 0.2,
             seed: 0,
@@ -189,11 +210,16 @@ pub fn train(
     if !any_ray_hits(views, &field, &coarse_settings) {
         return Err(TrainError::NoRayHitsBounds);
     }
+    let cameras: Vec<PinholeCamera> = views.iter().map(|v| v.camera).collect();
+    let min_views = config.min_covisible_views.min(views.len());
+    let near = f64::from(config.near);
+    let coarse_visible = Occupancy::covisible(&field, &cameras, 2, min_views, near);
     let mse_coarse = stage.run(
         "coarse",
         &config.coarse,
         &mut field,
         &mut background,
+        Some(&coarse_visible),
         None,
         &mut rng,
         progress,
@@ -214,13 +240,15 @@ pub fn train(
     };
     let mut fine = field.resample(config.fine.voxel_size);
     let fine_settings = settings_for(&fine, config);
-    let occupancy = Occupancy::from_field(&fine, 4, fine.voxel_size(), 1e-4);
+    let mut occupancy = Occupancy::from_field(&fine, 4, fine.voxel_size(), 1e-4);
+    occupancy.intersect(&Occupancy::covisible(&fine, &cameras, 4, min_views, near));
     let mse_fine = stage.run(
         "fine",
         &config.fine,
         &mut fine,
         &mut background,
-        Some((&occupancy, &priors)),
+        Some(&occupancy),
+        Some(&priors),
         &mut rng,
         progress,
     )?;
