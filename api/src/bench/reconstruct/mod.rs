@@ -14,7 +14,9 @@ use twinvault_compute::inputs::encode_png;
 use twinvault_compute::metrics::{
     KdTree, chamfer_from_distances, f1_from_distances, psnr, sample_mesh_surface,
 };
-use twinvault_compute::reconstruct::{InputView, ReconstructOptions, reconstruct, render_view};
+use twinvault_compute::reconstruct::{
+    InputView, ReconstructOptions, prepare_views, reconstruct, render_view,
+};
 use twinvault_ingest::synth::Scene;
 
 use crate::output::Output;
@@ -94,7 +96,13 @@ pub struct Row {
     pub psnr_db: f64,
     /// Median |rendered − true| / true z-depth where the render is opaque.
     pub depth_rel_error: f64,
+    /// Stereo depths the training views got, and the median |stereo − true| /
+    /// true z-depth of those whose true point lies inside the box.
+    pub stereo_matches: usize,
+    pub stereo_rel_error: f64,
     pub seconds: f64,
+    /// Peak resident memory of the process while this cell trained, MB.
+    pub peak_mb: f64,
     pub mesh_triangles: usize,
 }
 
@@ -119,7 +127,7 @@ pub fn run(
                 let row = measure(&data, n, m, quick, &artefacts)?;
                 if !out.json {
                     println!(
-                        "{:<7} {:<30} {} views  chamfer {:.3} m  F1@10cm {:.3}  F1@5cm {:.3}  PSNR {:.2} dB  depth err {:.3}  ({:.0} s)",
+                        "{:<7} {:<30} {} views  chamfer {:.3} m  F1@10cm {:.3}  F1@5cm {:.3}  PSNR {:.2} dB  depth err {:.3}  stereo {} matches, err {:.3}  ({:.0} s, peak {:.0} MB)",
                         row.scene,
                         m.label(),
                         n,
@@ -128,7 +136,10 @@ pub fn run(
                         row.f1_5cm,
                         row.psnr_db,
                         row.depth_rel_error,
-                        row.seconds
+                        row.stereo_matches,
+                        row.stereo_rel_error,
+                        row.seconds,
+                        row.peak_mb
                     );
                 }
                 rows.push(row);
@@ -161,6 +172,7 @@ fn measure(
         options.train.coarse.iterations /= 4;
         options.train.fine.iterations /= 4;
     }
+    super::reset_peak();
     let start = Instant::now();
     let recon = reconstruct(&train, &options, None, &mut |p| {
         if p.iteration % 100 == 1 || p.iteration == p.iterations {
@@ -171,6 +183,7 @@ fn measure(
         }
     })?;
     let seconds = start.elapsed().as_secs_f64();
+    let peak_mb = super::peak_mb();
     let held_out: Vec<&InputView> = (0..data.views.len())
         .filter(|i| !train_idx.contains(i))
         .map(|i| &data.views[i])
@@ -184,6 +197,7 @@ fn measure(
             .collect()
     };
     let depth_error = median_depth_error(data, &recon.trained, &eval_idx);
+    let (stereo_matches, stereo_rel_error) = stereo_accuracy(data, &train_idx, &options);
     let renders: Vec<ImageF32> = held_out
         .iter()
         .map(|v| render_view(&recon.trained, &v.camera).image)
@@ -230,7 +244,10 @@ fn measure(
         recall_10cm: f10.recall,
         psnr_db: psnrs.iter().sum::<f64>() / psnrs.len().max(1) as f64,
         depth_rel_error: depth_error,
+        stereo_matches,
+        stereo_rel_error,
         seconds,
+        peak_mb,
         mesh_triangles: recon.mesh.triangles.len(),
     })
 }
@@ -275,6 +292,36 @@ fn median_depth_error(
     } else {
         super::median(&mut errors)
     }
+}
+
+/// The stereo matches `reconstruct` trained with (recomputed: it does not
+/// return them) and their error against the true depth.
+fn stereo_accuracy(
+    data: &BenchScene,
+    train_idx: &[usize],
+    options: &ReconstructOptions,
+) -> (usize, f64) {
+    if !options.stereo_depth {
+        return (0, f64::NAN);
+    }
+    let inputs: Vec<InputView> = train_idx.iter().map(|&i| data.views[i].clone()).collect();
+    let views = prepare_views(&inputs, options);
+    let mut errors = Vec::new();
+    for (v, &i) in views.iter().zip(train_idx) {
+        let cam = &v.camera;
+        let fwd = cam.forward();
+        for &(p, distance) in &v.depth_prior {
+            let gt = f64::from(data.depths[i][p]);
+            let ray = cam.ray(p % cam.width, p / cam.width);
+            let cos: f64 = (0..3).map(|k| f64::from(ray.dir[k]) * fwd[k]).sum();
+            let truth = twinvault_compute::field::point(&ray, (gt / cos) as f32).map(f64::from);
+            if gt > 0.0 && inside(&truth, &data.roi) {
+                errors.push((f64::from(distance) * cos - gt).abs() / gt);
+            }
+        }
+    }
+    let matches = views.iter().map(|v| v.depth_prior.len()).sum();
+    (matches, super::median(&mut errors))
 }
 
 fn inside(p: &[f64; 3], roi: &[[f64; 3]; 2]) -> bool {

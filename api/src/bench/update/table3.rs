@@ -16,6 +16,7 @@ use twinvault_store::bricks::cut_bricks;
 
 use super::data::EpochData;
 use super::{evidence_only, twin_options, update_options};
+use crate::bench::{peak_mb, reset_peak};
 
 /// Shares of each image the local window covers.
 pub const RATIOS: [f64; 3] = [0.05, 0.15, 0.30];
@@ -68,23 +69,6 @@ pub fn new_bytes(parent: &TrainedField, child: &TrainedField) -> NewBytes {
             .sum(),
         total: b.iter().map(|y| y.values_f32_le.len()).sum(),
     }
-}
-
-/// Resets the kernel's peak-RSS mark (Linux; a no-op elsewhere).
-fn reset_peak() {
-    let _ = std::fs::write("/proc/self/clear_refs", "5");
-}
-
-/// The peak resident set since the last reset, MB (NaN where unknown).
-fn peak_mb() -> f64 {
-    std::fs::read_to_string("/proc/self/status")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("VmHWM:"))
-                .and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok())
-        })
-        .map_or(f64::NAN, |kb| kb / 1024.0)
 }
 
 /// Mean PSNR over `views`, raw and after a per-image, per-channel affine
