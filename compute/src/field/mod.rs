@@ -1,7 +1,9 @@
 //! The voxel radiance field: trilinear density and colour, volume rendering
 //! (seed equation 5) with its analytic gradients, and training (equation 8,
 //! plus Mip-NeRF 360's distortion loss, which gathers each ray's weight into
-//! one surface where sparse views of weak texture otherwise leave fog).
+//! one surface where sparse views of weak texture otherwise leave fog, and a
+//! patch smoothness of rendered depth that carries edges' depths across
+//! uniform faces). Only space that two training views see holds matter.
 
 mod background;
 mod camera;
