@@ -111,6 +111,9 @@ pub struct InputView {
 pub struct Reconstruction {
     pub trained: TrainedField,
     pub mesh: Mesh,
+    /// The stereo depths each input view trained with: (pixel, distance along
+    /// its ray, metres).
+    pub stereo_depths: Vec<Vec<(usize, f32)>>,
 }
 
 /// Turns input images into training views: the auxiliary luminance and the
@@ -214,7 +217,12 @@ pub fn reconstruct(
     }
     let trained = crate::field::train(&views, &config, cancel, progress)?;
     let mesh = surface(&trained.field, options.surface_alpha);
-    Ok(Reconstruction { trained, mesh })
+    let stereo_depths = views.into_iter().map(|v| v.depth_prior).collect();
+    Ok(Reconstruction {
+        trained,
+        mesh,
+        stereo_depths,
+    })
 }
 
 /// The isosurface where one voxel's opacity reaches `alpha`.

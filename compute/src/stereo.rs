@@ -97,7 +97,6 @@ pub fn plane_sweep(
     if others.is_empty() {
         return Vec::new();
     }
-    let fwd = cam.forward();
     pixels
         .par_iter()
         .filter_map(|&pixel| {
@@ -117,13 +116,13 @@ pub fn plane_sweep(
             if t1 <= t0 {
                 return None;
             }
-            let cos = dot64(ray.dir, fwd) as f32;
+            let cos = cam.depth_cosine(&ray) as f32;
             // Tap rays, and their cosines, so each tap sits on the same z-plane.
             let tap_rays: Vec<(crate::field::Ray, f32)> = taps
                 .iter()
                 .map(|&(u, v)| {
                     let tr = cam.ray(u as usize, v as usize);
-                    let c = dot64(tr.dir, fwd) as f32;
+                    let c = cam.depth_cosine(&tr) as f32;
                     (tr, c)
                 })
                 .collect();
@@ -231,10 +230,6 @@ fn bilinear(view: &StereoView<'_>, u: f64, v: f64) -> Option<f32> {
     let top = l[y0 * w + x0] * (1.0 - fx) + l[y0 * w + x1] * fx;
     let bottom = l[y1 * w + x0] * (1.0 - fx) + l[y1 * w + x1] * fx;
     Some(top * (1.0 - fy) + bottom * fy)
-}
-
-fn dot64(a: [f32; 3], b: [f64; 3]) -> f64 {
-    f64::from(a[0]) * b[0] + f64::from(a[1]) * b[1] + f64::from(a[2]) * b[2]
 }
 
 /// Keeps the matches whose 3-D point another view's matcher found too: its

@@ -46,10 +46,9 @@ fn cross_checked_stereo_depths_on_the_synthetic_bridge_are_within_a_few_percent(
         let mut e = Vec::new();
         for (r, ms) in matches.iter().enumerate() {
             let cam = &cams[r];
-            let fwd = cam.forward();
             for m in ms {
                 let ray = cam.ray(m.pixel % cam.width, m.pixel / cam.width);
-                let cos: f64 = (0..3).map(|k| f64::from(ray.dir[k]) * fwd[k]).sum();
+                let cos = cam.depth_cosine(&ray);
                 let gt = f64::from(depths[r][m.pixel]);
                 if gt > 0.0 {
                     e.push((f64::from(m.distance) * cos - gt).abs() / gt);

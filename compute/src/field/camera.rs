@@ -49,6 +49,13 @@ impl PinholeCamera {
         }
     }
 
+    /// z-depth per metre along `ray` (its cosine with the forward axis):
+    /// a distance along a pixel's ray times this is the depth a depth map holds.
+    pub fn depth_cosine(&self, ray: &Ray) -> f64 {
+        let f = self.forward();
+        (0..3).map(|k| f64::from(ray.dir[k]) * f[k]).sum()
+    }
+
     /// The camera's forward axis in the world.
     pub fn forward(&self) -> [f64; 3] {
         [self.c2w[0][2], self.c2w[1][2], self.c2w[2][2]]

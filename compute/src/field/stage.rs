@@ -129,6 +129,9 @@ impl Stage<'_> {
                 bufs.par_iter_mut()
                     .zip(patches.par_chunks(chunk))
                     .for_each(|(buf, ps)| {
+                        let k = self.config.patch_size;
+                        let mut scratches: Vec<RayScratch> =
+                            (0..k * k).map(|_| RayScratch::default()).collect();
                         for &(v, x0, y0, offset) in ps {
                             self.patch_step(
                                 field_ref,
@@ -138,6 +141,7 @@ impl Stage<'_> {
                                 (v, x0, y0),
                                 offset,
                                 scale,
+                                &mut scratches,
                                 buf,
                             );
                         }
@@ -213,9 +217,9 @@ impl Stage<'_> {
         (g, err)
     }
 
-    /// Renders one `patch_size²` pixel patch of view `v` from `(x0, y0)`,
-    /// and adds its rays' photometric gradients and the patch's depth
-    /// smoothness to `buf`.
+    /// Renders one `patch_size²` pixel patch of view `v` from `(x0, y0)`
+    /// (one of `scratches` per pixel), and adds its rays' photometric
+    /// gradients and the patch's depth smoothness to `buf`.
     #[allow(clippy::too_many_arguments)]
     fn patch_step(
         &self,
@@ -226,13 +230,12 @@ impl Stage<'_> {
         (v, x0, y0): (usize, usize, usize),
         offset: f32,
         scale: f32,
+        scratches: &mut [RayScratch],
         buf: &mut GradBuf,
     ) {
         let k = self.config.patch_size;
         let view = &self.views[v];
         let cam = &view.camera;
-        let fwd = cam.forward();
-        let mut scratches: Vec<RayScratch> = (0..k * k).map(|_| RayScratch::default()).collect();
         let mut rays = Vec::with_capacity(k * k);
         let (mut inv, mut luma) = (Vec::with_capacity(k * k), Vec::with_capacity(k * k));
         for (n, scratch) in scratches.iter_mut().enumerate() {
@@ -242,7 +245,7 @@ impl Stage<'_> {
             let out = render_ray(
                 field, background, occupancy, &ray, settings, offset, scratch,
             );
-            let cos = (0..3).map(|a| f64::from(ray.dir[a]) * fwd[a]).sum::<f64>() as f32;
+            let cos = cam.depth_cosine(&ray) as f32;
             inv.push(1.0 / (out.depth * cos).max(1e-3));
             luma.push(view.aux[p]);
             rays.push((self.ray_gradient(&out, view, p, scale, None).0, cos));

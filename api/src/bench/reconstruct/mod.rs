@@ -14,9 +14,7 @@ use twinvault_compute::inputs::encode_png;
 use twinvault_compute::metrics::{
     KdTree, chamfer_from_distances, f1_from_distances, psnr, sample_mesh_surface,
 };
-use twinvault_compute::reconstruct::{
-    InputView, ReconstructOptions, prepare_views, reconstruct, render_view,
-};
+use twinvault_compute::reconstruct::{InputView, ReconstructOptions, reconstruct, render_view};
 use twinvault_ingest::synth::Scene;
 
 use crate::output::Output;
@@ -197,7 +195,8 @@ fn measure(
             .collect()
     };
     let depth_error = median_depth_error(data, &recon.trained, &eval_idx);
-    let (stereo_matches, stereo_rel_error) = stereo_accuracy(data, &train_idx, &options);
+    let (stereo_matches, stereo_rel_error) =
+        stereo_accuracy(data, &train_idx, &recon.stereo_depths);
     let renders: Vec<ImageF32> = held_out
         .iter()
         .map(|v| render_view(&recon.trained, &v.camera).image)
@@ -277,13 +276,12 @@ fn median_depth_error(
     for &i in views {
         let cam = &data.views[i].camera;
         let r = render_view(trained, cam);
-        let fwd = cam.forward();
         for (p, gt) in data.depths[i].iter().enumerate() {
             if *gt <= 0.0 || r.opacity[p] < 0.5 {
                 continue;
             }
             let ray = cam.ray(p % cam.width, p / cam.width);
-            let cos: f64 = (0..3).map(|k| f64::from(ray.dir[k]) * fwd[k]).sum();
+            let cos = cam.depth_cosine(&ray);
             errors.push((f64::from(r.depth[p]) * cos - f64::from(*gt)).abs() / f64::from(*gt));
         }
     }
@@ -294,33 +292,27 @@ fn median_depth_error(
     }
 }
 
-/// The stereo matches `reconstruct` trained with (recomputed: it does not
-/// return them) and their error against the true depth.
+/// How many stereo depths the training views `train_idx` got, and their
+/// median error against the true depth where the true point is in the box.
 fn stereo_accuracy(
     data: &BenchScene,
     train_idx: &[usize],
-    options: &ReconstructOptions,
+    stereo_depths: &[Vec<(usize, f32)>],
 ) -> (usize, f64) {
-    if !options.stereo_depth {
-        return (0, f64::NAN);
-    }
-    let inputs: Vec<InputView> = train_idx.iter().map(|&i| data.views[i].clone()).collect();
-    let views = prepare_views(&inputs, options);
     let mut errors = Vec::new();
-    for (v, &i) in views.iter().zip(train_idx) {
-        let cam = &v.camera;
-        let fwd = cam.forward();
-        for &(p, distance) in &v.depth_prior {
+    for (depths, &i) in stereo_depths.iter().zip(train_idx) {
+        let cam = &data.views[i].camera;
+        for &(p, distance) in depths {
             let gt = f64::from(data.depths[i][p]);
             let ray = cam.ray(p % cam.width, p / cam.width);
-            let cos: f64 = (0..3).map(|k| f64::from(ray.dir[k]) * fwd[k]).sum();
+            let cos = cam.depth_cosine(&ray);
             let truth = twinvault_compute::field::point(&ray, (gt / cos) as f32).map(f64::from);
             if gt > 0.0 && inside(&truth, &data.roi) {
                 errors.push((f64::from(distance) * cos - gt).abs() / gt);
             }
         }
     }
-    let matches = views.iter().map(|v| v.depth_prior.len()).sum();
+    let matches = stereo_depths.iter().map(Vec::len).sum();
     (matches, super::median(&mut errors))
 }
 
