@@ -18,7 +18,7 @@ use twinvault_compute::reconstruct::{InputView, ReconstructOptions, reconstruct,
 use twinvault_ingest::synth::Scene;
 
 use crate::output::Output;
-use scene::{BenchScene, in_some_frustum, synthesise, training_subset};
+use scene::{BenchScene, in_some_frustum, synthesise, training_subset, views_seeing};
 
 /// One method of the table.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -90,6 +90,11 @@ pub struct Row {
     pub f1_5cm: f64,
     pub precision_10cm: f64,
     pub recall_10cm: f64,
+    /// The recall a perfect reconstruction could reach: shares of the observed
+    /// surface that at least one, and at least two, training views see
+    /// (stereo needs two).
+    pub observed_by_one_training_view: f64,
+    pub observed_by_two_training_views: f64,
     /// Mean over the held-out views.
     pub psnr_db: f64,
     /// Median |rendered − true| / true z-depth where the render is opaque.
@@ -125,12 +130,16 @@ pub fn run(
                 let row = measure(&data, n, m, quick, &artefacts)?;
                 if !out.json {
                     println!(
-                        "{:<7} {:<30} {} views  chamfer {:.3} m  F1@10cm {:.3}  F1@5cm {:.3}  PSNR {:.2} dB  depth err {:.3}  stereo {} matches, err {:.3}  ({:.0} s, peak {:.0} MB)",
+                        "{:<7} {:<30} {} views  chamfer {:.3} m  F1@10cm {:.3} (P {:.3}, R {:.3} of at most {:.3}/{:.3} seen by 1/2 views)  F1@5cm {:.3}  PSNR {:.2} dB  depth err {:.3}  stereo {} matches, err {:.3}  ({:.0} s, peak {:.0} MB)",
                         row.scene,
                         m.label(),
                         n,
                         row.chamfer_m,
                         row.f1_10cm,
+                        row.precision_10cm,
+                        row.recall_10cm,
+                        row.observed_by_one_training_view,
+                        row.observed_by_two_training_views,
                         row.f1_5cm,
                         row.psnr_db,
                         row.depth_rel_error,
@@ -222,14 +231,17 @@ fn measure(
         .into_iter()
         .filter(|p| inside(p, &data.roi) && in_some_frustum(&cameras, *p))
         .collect();
+    // Accuracy against the whole true surface (a correct guess at an unseen
+    // face is not an error); completeness against the observed surface.
     let (pred_to_gt, gt_to_pred) = if pred.is_empty() {
-        (Vec::new(), vec![f64::INFINITY; data.gt_points.len()])
+        (Vec::new(), vec![f64::INFINITY; data.gt_observed.len()])
     } else {
         (
             KdTree::new(&data.gt_points).nearest_distances(&pred),
-            KdTree::new(&pred).nearest_distances(&data.gt_points),
+            KdTree::new(&pred).nearest_distances(&data.gt_observed),
         )
     };
+    let (by_one, by_two) = training_coverage(data, &train_idx);
     let f10 = f1_from_distances(&pred_to_gt, &gt_to_pred, 0.10);
     let f5 = f1_from_distances(&pred_to_gt, &gt_to_pred, 0.05);
     Ok(Row {
@@ -241,6 +253,8 @@ fn measure(
         f1_5cm: f5.f1,
         precision_10cm: f10.precision,
         recall_10cm: f10.recall,
+        observed_by_one_training_view: by_one,
+        observed_by_two_training_views: by_two,
         psnr_db: psnrs.iter().sum::<f64>() / psnrs.len().max(1) as f64,
         depth_rel_error: depth_error,
         stereo_matches,
@@ -314,6 +328,19 @@ fn stereo_accuracy(
     }
     let matches = stereo_depths.iter().map(Vec::len).sum();
     (matches, super::median(&mut errors))
+}
+
+/// Shares of the observed surface that at least one, and at least two, of the
+/// training views see.
+fn training_coverage(data: &BenchScene, train_idx: &[usize]) -> (f64, f64) {
+    let counts: Vec<usize> = data
+        .gt_observed
+        .iter()
+        .map(|p| views_seeing(&data.views, &data.depths, train_idx, *p))
+        .collect();
+    let share =
+        |k: usize| counts.iter().filter(|&&c| c >= k).count() as f64 / counts.len().max(1) as f64;
+    (share(1), share(2))
 }
 
 fn inside(p: &[f64; 3], roi: &[[f64; 3]; 2]) -> bool {

@@ -19,8 +19,13 @@ pub struct BenchScene {
     pub views: Vec<InputView>,
     /// Ground-truth z-depth of each view, metres, 0 where nothing was hit.
     pub depths: Vec<Vec<f32>>,
-    /// Surface samples of the true geometry that some route view saw.
+    /// Surface samples of the true geometry on every 0.5 m cell some route
+    /// view saw, and the cells around them (what `twinvault synth` writes).
     pub gt_points: Vec<[f64; 3]>,
+    /// Of those, the samples some route view sees unoccluded: the observed
+    /// surface that completeness is measured against, as DTU's observation
+    /// mask does, since no method can recover a surface no image shows.
+    pub gt_observed: Vec<[f64; 3]>,
     /// The box the ground truth covers: the reconstruction bounds.
     pub roi: [[f64; 3]; 2],
 }
@@ -63,13 +68,44 @@ pub fn synthesise(scene: Scene, dir: &Path, width: u32, height: u32) -> anyhow::
     }
     let cloud = twinvault_ingest::geometry::ply::read_ply_points(&epoch.join("gt/points.ply"))?;
     let roi = read_roi(&dir.join("scene.json"))?;
+    let all: Vec<usize> = (0..views.len()).collect();
+    let gt_observed = cloud
+        .positions
+        .iter()
+        .filter(|p| views_seeing(&views, &depths, &all, **p) > 0)
+        .copied()
+        .collect();
     Ok(BenchScene {
         name: scene.name(),
         views,
         depths,
         gt_points: cloud.positions,
+        gt_observed,
         roi,
     })
+}
+
+/// How many of the views `among` see `p` unoccluded: it projects inside the
+/// image and its z-depth matches the true depth of that pixel (2 cm, or 1 %).
+pub fn views_seeing(
+    views: &[InputView],
+    depths: &[Vec<f32>],
+    among: &[usize],
+    p: [f64; 3],
+) -> usize {
+    among
+        .iter()
+        .filter(|&&i| {
+            let c = &views[i].camera;
+            c.project(p).is_some_and(|(u, v, z)| {
+                if u < 0.0 || v < 0.0 || u >= c.width as f64 || v >= c.height as f64 {
+                    return false;
+                }
+                let d = f64::from(depths[i][v as usize * c.width + u as usize]);
+                d > 0.0 && (z - d).abs() < 0.02f64.max(0.01 * d)
+            })
+        })
+        .count()
 }
 
 fn read_roi(path: &Path) -> anyhow::Result<[[f64; 3]; 2]> {
