@@ -2,8 +2,9 @@
 //!
 //! Algorithms take and return in-memory types and never touch the store:
 //! `freq` (frequency-domain enhancement and saliency, seed equations 1–4),
-//! `stereo` (plane-sweep depths between posed views), `field` (the voxel
-//! radiance field, equations 5–8), `mesh` (marching cubes), `metrics`
+//! `stereo` (plane-sweep depths between posed views, filled across uniform
+//! faces), `field` (the voxel radiance field, equations 5–8), `mesh` (marching
+//! cubes, and the cull of what no view sees), `metrics`
 //! (Chamfer, F1, PSNR) and `reconstruct`, which chains them; `change`
 //! (equations 15–17 and a dense CRF) compares a new epoch with the twin;
 //! `localize` (equations 9–14) poses a new image against the twin and gives its

@@ -5,6 +5,7 @@
 
 use std::sync::atomic::AtomicBool;
 
+use rayon::prelude::*;
 use twinvault_schema::Mesh;
 
 use crate::field::{
@@ -12,7 +13,8 @@ use crate::field::{
     TrainedField, VoxelField, ray_aabb, render_ray,
 };
 use crate::freq::{EnhanceConfig, ImageF32, SaliencyConfig, enhance, histogram_equalize, saliency};
-use crate::mesh::marching_cubes;
+use crate::mesh::{keep_seen_triangles, marching_cubes};
+use crate::stereo::planar::{PlanarConfig, densify};
 use crate::stereo::{StereoConfig, StereoDepth, StereoView, cross_check, plane_sweep};
 
 /// Which of the seed's contributions run, and their parameters.
@@ -34,9 +36,16 @@ pub struct ReconstructOptions {
     /// cross-checked matches inside the box 8.2 % enhanced, 4.3 % raw).
     pub stereo_on_enhanced: bool,
     pub stereo: StereoConfig,
+    /// Uniform segments whose matches agree on one plane take its depth
+    /// between those matches, and the fills are cross-checked like matches.
+    pub planar_fill: bool,
+    pub planar: PlanarConfig,
     pub train: TrainConfig,
     /// Opacity over one voxel at which the surface is extracted.
     pub surface_alpha: f32,
+    /// Drop the triangles no input view sees within this many metres of its
+    /// rendered depth (`None` keeps them all).
+    pub cull_unseen_m: Option<f32>,
 }
 
 impl Default for ReconstructOptions {
@@ -50,8 +59,11 @@ impl Default for ReconstructOptions {
             stereo_depth: true,
             stereo_on_enhanced: false,
             stereo: StereoConfig::default(),
+            planar_fill: true,
+            planar: PlanarConfig::default(),
             train: TrainConfig::default(),
             surface_alpha: 0.5,
+            cull_unseen_m: Some(0.3),
         }
     }
 }
@@ -159,16 +171,25 @@ pub fn prepare_views(inputs: &[InputView], options: &ReconstructOptions) -> Vec<
         } else {
             inputs.iter().map(|v| v.image.luminance()).collect()
         };
-        add_stereo_depths(&mut views, &lumas, &options.stereo, &options.train.bounds);
+        let planar = options.planar_fill.then_some(&options.planar);
+        add_stereo_depths(
+            &mut views,
+            &lumas,
+            &options.stereo,
+            planar,
+            &options.train.bounds,
+        );
     }
     views
 }
 
-/// Plane-sweeps every view against the others on `lumas` (one per view).
+/// Plane-sweeps every view against the others on `lumas` (one per view),
+/// keeps the cross-checked matches and, with `planar`, fills their planes.
 fn add_stereo_depths(
     views: &mut [TrainView],
     lumas: &[Vec<f32>],
     config: &StereoConfig,
+    planar: Option<&PlanarConfig>,
     bounds: &[[f64; 3]; 2],
 ) {
     let range = |_: usize, ray: &Ray| ray_box(bounds, ray);
@@ -185,7 +206,26 @@ fn add_stereo_depths(
             .map(|r| plane_sweep(&stereo, r, &range, config))
             .collect();
         let cameras: Vec<PinholeCamera> = views.iter().map(|v| v.camera).collect();
-        cross_check(&cameras, &raw, config.lattice, config.cross_check)
+        let checked = cross_check(&cameras, &raw, config.lattice, config.cross_check);
+        match planar {
+            None => checked,
+            Some(p) => {
+                let filled: Vec<Vec<StereoDepth>> = (0..views.len())
+                    .into_par_iter()
+                    .map(|r| {
+                        densify(
+                            &cameras[r],
+                            &lumas[r],
+                            &checked[r],
+                            config.lattice,
+                            &range,
+                            p,
+                        )
+                    })
+                    .collect();
+                cross_check(&cameras, &filled, config.lattice, config.cross_check)
+            }
+        }
     };
     for (v, d) in views.iter_mut().zip(depths) {
         v.depth_prior = d.into_iter().map(|m| (m.pixel, m.distance)).collect();
@@ -216,7 +256,16 @@ pub fn reconstruct(
         config.gamma_line = 0.0;
     }
     let trained = crate::field::train(&views, &config, cancel, progress)?;
-    let mesh = surface(&trained.field, options.surface_alpha);
+    let mut mesh = surface(&trained.field, options.surface_alpha);
+    if let Some(tolerance) = options.cull_unseen_m {
+        let rendered: Vec<(PinholeCamera, Vec<f32>)> = views
+            .iter()
+            .map(|v| (v.camera, render_view(&trained, &v.camera).depth))
+            .collect();
+        let seen: Vec<(PinholeCamera, &[f32])> =
+            rendered.iter().map(|(c, d)| (*c, d.as_slice())).collect();
+        mesh = keep_seen_triangles(&mesh, &seen, tolerance);
+    }
     let stereo_depths = views.into_iter().map(|v| v.depth_prior).collect();
     Ok(Reconstruction {
         trained,
@@ -243,7 +292,6 @@ pub struct RenderedView {
 
 /// Renders the trained field from `camera`, rows in parallel.
 pub fn render_view(trained: &TrainedField, camera: &PinholeCamera) -> RenderedView {
-    use rayon::prelude::*;
     let (w, h) = (camera.width, camera.height);
     let rows: Vec<Vec<([f32; 3], f32, f32)>> = (0..h)
         .into_par_iter()

@@ -81,6 +81,31 @@ impl PinholeCamera {
     }
 }
 
+/// A test camera at `centre` looking along +y (image right +x, down −z),
+/// principal point at the image centre.
+#[cfg(test)]
+pub(crate) fn facing_y(centre: [f64; 3], focal: f64, width: usize, height: usize) -> PinholeCamera {
+    let mut c2w = [[0.0; 4]; 4];
+    for k in 0..3 {
+        c2w[k] = [
+            [1.0, 0.0, 0.0][k],
+            [0.0, 0.0, -1.0][k],
+            [0.0, 1.0, 0.0][k],
+            centre[k],
+        ];
+    }
+    c2w[3][3] = 1.0;
+    PinholeCamera {
+        fx: focal,
+        fy: focal,
+        cx: width as f64 / 2.0,
+        cy: height as f64 / 2.0,
+        width,
+        height,
+        c2w,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -19,6 +19,8 @@ mod stage;
 mod train;
 
 pub use background::{BG_CHANNELS, Background};
+#[cfg(test)]
+pub(crate) use camera::facing_y;
 pub use camera::{PinholeCamera, Ray};
 pub use grad::{ADAM_BETA1, ADAM_BETA2, ADAM_EPSILON, GradBuf, SparseAdam};
 pub use grid::{AUX, CHANNELS, Corners, DENSITY, VoxelField, ray_aabb, sigmoid, softplus};

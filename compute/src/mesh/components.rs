@@ -24,13 +24,19 @@ pub fn keep_largest_components(mesh: &Mesh, min_triangles: usize) -> Mesh {
     let largest = sizes.iter().copied().max().unwrap_or(0);
     let keep = |root: u32| sizes[root as usize] >= min_triangles.min(largest);
 
+    keep_triangles(mesh, |t| keep(roots[t]))
+}
+
+/// The triangles `keep` takes (by index), with only the vertices they use, in
+/// their relative order and with their normals.
+pub fn keep_triangles(mesh: &Mesh, keep: impl Fn(usize) -> bool) -> Mesh {
     let mut remap = vec![u32::MAX; mesh.positions.len()];
     let kept: Vec<&[u32; 3]> = mesh
         .triangles
         .iter()
-        .zip(&roots)
-        .filter(|(_, r)| keep(**r))
-        .map(|(t, _)| t)
+        .enumerate()
+        .filter(|(t, _)| keep(*t))
+        .map(|(_, t)| t)
         .collect();
     kept.iter()
         .flat_map(|t| t.iter())
@@ -50,7 +56,7 @@ pub fn keep_largest_components(mesh: &Mesh, min_triangles: usize) -> Mesh {
     out
 }
 
-fn find(parent: &mut [u32], mut v: u32) -> u32 {
+pub(crate) fn find(parent: &mut [u32], mut v: u32) -> u32 {
     while parent[v as usize] != v {
         // Path halving keeps the trees shallow.
         parent[v as usize] = parent[parent[v as usize] as usize];
@@ -59,7 +65,7 @@ fn find(parent: &mut [u32], mut v: u32) -> u32 {
     v
 }
 
-fn union(parent: &mut [u32], a: u32, b: u32) {
+pub(crate) fn union(parent: &mut [u32], a: u32, b: u32) {
     let (ra, rb) = (find(parent, a), find(parent, b));
     // The smaller root wins, so the result does not depend on call order.
     if ra != rb {

@@ -1,5 +1,5 @@
 //! Isosurface extraction: marching cubes of a density grid into a triangle mesh,
-//! and removal of small floating components.
+//! removal of small floating components, and of triangles no view sees.
 //!
 //! ```
 //! use twinvault_compute::mesh::marching_cubes;
@@ -23,10 +23,13 @@
 //! ```
 
 mod components;
+mod cull;
 mod marching;
 mod tables;
 #[cfg(test)]
 mod tests;
 
-pub use components::keep_largest_components;
+pub(crate) use components::{find, union};
+pub use components::{keep_largest_components, keep_triangles};
+pub use cull::keep_seen_triangles;
 pub use marching::marching_cubes;

@@ -22,7 +22,13 @@ pub struct EvidenceConfig {
 impl Default for EvidenceConfig {
     fn default() -> Self {
         Self {
-            stereo: StereoConfig::default(),
+            // The band sweep around the twin keeps the fronto-parallel planes and
+            // no uniqueness test: the update's figures were measured with them.
+            stereo: StereoConfig {
+                world_axis_planes: false,
+                uniqueness_margin: 0.0,
+                ..StereoConfig::default()
+            },
             sweep_band_m: 0.4,
             min_opacity: 0.5,
             change: ChangeConfig::default(),

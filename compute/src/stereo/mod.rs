@@ -1,8 +1,13 @@
 //! Plane-sweep stereo between posed views: for pixels on a lattice of a
-//! reference view, the distance along the ray whose fronto-parallel patch
-//! agrees best (normalised cross-correlation) with the other views. Only
-//! textured, unambiguous pixels keep a depth: the "given sparse point cloud"
-//! that anchors the field's geometry where photometry alone leaves fog.
+//! reference view, the distance along the ray whose patch — fronto-parallel,
+//! or level or plumb — agrees best (normalised cross-correlation) with the
+//! other views. Only textured pixels whose best match is unique keep a depth,
+//! and only those another view's matcher agrees with survive the cross-check;
+//! [`planar`] then carries each matched plane across its uniform face. This is
+//! the "given sparse point cloud" that anchors the field's geometry where
+//! photometry alone leaves fog.
+
+pub mod planar;
 
 use rayon::prelude::*;
 
@@ -31,6 +36,18 @@ pub struct StereoConfig {
     pub near: f32,
     /// Matches must agree with another view's within this share of their distance.
     pub cross_check: f32,
+    /// Besides the fronto-parallel plane, sweep planes facing each world axis:
+    /// decks, soffits, walls and the ground are level or plumb in a
+    /// gravity-aligned frame, and seen obliquely a fronto-parallel patch on them
+    /// spans metres of depth and matches nowhere (Gallup et al., CVPR 2007).
+    pub world_axis_planes: bool,
+    /// The best score must beat every hypothesis farther than `uniqueness_reach`
+    /// (share of the distance) from it by `uniqueness_margin`. Off (0) by
+    /// default: at 0.05 the full-size bridge's matches fall from 2 075 to 1 352
+    /// at a median error of 0.1 % instead of 0.6 %, but the tunnel, filmed
+    /// along its axis, loses three in four and its F1 falls from 0.42 to 0.26.
+    pub uniqueness_margin: f32,
+    pub uniqueness_reach: f32,
 }
 
 impl Default for StereoConfig {
@@ -45,6 +62,9 @@ impl Default for StereoConfig {
             best_neighbours: 2,
             near: 0.3,
             cross_check: 0.02,
+            world_axis_planes: true,
+            uniqueness_margin: 0.0,
+            uniqueness_reach: 0.05,
         }
     }
 }
@@ -116,25 +136,20 @@ pub fn plane_sweep(
             if t1 <= t0 {
                 return None;
             }
-            let cos = cam.depth_cosine(&ray) as f32;
-            // Tap rays, and their cosines, so each tap sits on the same z-plane.
-            let tap_rays: Vec<(crate::field::Ray, f32)> = taps
+            let tap_rays: Vec<crate::field::Ray> = taps
                 .iter()
-                .map(|&(u, v)| {
-                    let tr = cam.ray(u as usize, v as usize);
-                    let c = cam.depth_cosine(&tr) as f32;
-                    (tr, c)
-                })
+                .map(|&(u, v)| cam.ray(u as usize, v as usize))
                 .collect();
             let mut samples = vec![0f32; taps.len()];
             let mut scores = Vec::with_capacity(others.len());
-            let mut score_at = |t: f32| -> Option<f32> {
-                let z = t * cos;
+            // The mean NCC over the best views of the plane through the point at
+            // distance `t` on which each tap sits at `t · factor`.
+            let mut score_at = |t: f32, factors: &[f32]| -> Option<f32> {
                 scores.clear();
                 for o in &others {
                     let mut ok = true;
-                    for (sample, (tr, c)) in samples.iter_mut().zip(&tap_rays) {
-                        let tt = z / c;
+                    for ((sample, tr), f) in samples.iter_mut().zip(&tap_rays).zip(factors) {
+                        let tt = t * f;
                         let p = [0, 1, 2].map(|a| f64::from(tr.origin[a] + tt * tr.dir[a]));
                         match o.camera.project(p).and_then(|(u, v, _)| bilinear(o, u, v)) {
                             Some(val) => *sample = val,
@@ -155,29 +170,53 @@ pub fn plane_sweep(
                 let n = scores.len().min(config.best_neighbours);
                 Some(scores[..n].iter().sum::<f32>() / n as f32)
             };
+            let orientations: Vec<Vec<f32>> = plane_normals(cam, config)
+                .iter()
+                .filter_map(|n| tap_factors(n, &ray, &tap_rays))
+                .collect();
+            if orientations.is_empty() {
+                return None;
+            }
             // Even steps in inverse distance: finer near the camera.
             let inv = |s: f32| 1.0 / (1.0 / t0 + s * (1.0 / t1 - 1.0 / t0));
             let n = config.hypotheses as f32;
-            let mut best = (f32::NEG_INFINITY, 0f32, 0f32);
-            for k in 0..config.hypotheses {
-                let s = (k as f32 + 0.5) / n;
-                if let Some(score) = score_at(inv(s))
-                    && score > best.0
-                {
-                    best = (score, inv(s), s);
+            // (score, distance, sweep parameter, orientation)
+            let mut best = (f32::NEG_INFINITY, 0f32, 0f32, 0usize);
+            // Every coarse score, to test that the best is unique.
+            let mut coarse: Vec<(f32, f32)> =
+                Vec::with_capacity(config.hypotheses * orientations.len());
+            for (o, factors) in orientations.iter().enumerate() {
+                for k in 0..config.hypotheses {
+                    let s = (k as f32 + 0.5) / n;
+                    if let Some(score) = score_at(inv(s), factors) {
+                        coarse.push((score, inv(s)));
+                        if score > best.0 {
+                            best = (score, inv(s), s, o);
+                        }
+                    }
                 }
             }
+            // An edge along the epipolar line matches equally well at many
+            // distances: the best elsewhere must fall short by the margin.
+            let rival = coarse
+                .iter()
+                .filter(|(_, t)| (t - best.1).abs() > config.uniqueness_reach * best.1)
+                .map(|(score, _)| *score)
+                .fold(f32::NEG_INFINITY, f32::max);
+            if best.0 - rival < config.uniqueness_margin {
+                return None;
+            }
             // Then finer steps within one coarse step either side of the best.
-            let centre = best.2;
+            let (centre, o) = (best.2, best.3);
             for k in 0..=2 * REFINE {
                 let s = centre + (k as f32 - REFINE as f32) / (REFINE as f32 * n);
                 if !(0.0..=1.0).contains(&s) {
                     continue;
                 }
-                if let Some(score) = score_at(inv(s))
+                if let Some(score) = score_at(inv(s), &orientations[o])
                     && score > best.0
                 {
-                    best = (score, inv(s), s);
+                    best = (score, inv(s), s, o);
                 }
             }
             (best.0 >= config.min_ncc).then_some(StereoDepth {
@@ -185,6 +224,39 @@ pub fn plane_sweep(
                 distance: best.1,
                 ncc: best.0,
             })
+        })
+        .collect()
+}
+
+/// The plane normals swept for `cam`: its optical axis (fronto-parallel), then
+/// the world axes when asked for.
+fn plane_normals(cam: &PinholeCamera, config: &StereoConfig) -> Vec<[f32; 3]> {
+    let mut normals = vec![cam.forward().map(|x| x as f32)];
+    if config.world_axis_planes {
+        normals.extend([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]);
+    }
+    normals
+}
+
+/// For the plane with normal `n` through a point on `ray`, the distance along
+/// each tap ray as a multiple of the distance along `ray` (rays share their
+/// origin). `None` where the plane is seen edge-on (within about 11°) by the
+/// centre ray or any tap: there a step along the ray sweeps the patch over
+/// metres.
+fn tap_factors(
+    n: &[f32; 3],
+    ray: &crate::field::Ray,
+    taps: &[crate::field::Ray],
+) -> Option<Vec<f32>> {
+    let dot = |a: &[f32; 3], b: &[f32; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    let centre = dot(n, &ray.dir);
+    if centre.abs() < 0.2 {
+        return None;
+    }
+    taps.iter()
+        .map(|tr| {
+            let d = dot(n, &tr.dir);
+            (d * centre > 0.0 && d.abs() >= 0.2).then(|| centre / d)
         })
         .collect()
 }
@@ -292,3 +364,6 @@ pub fn cross_check(
         })
         .collect()
 }
+
+#[cfg(test)]
+mod tests;
