@@ -361,11 +361,12 @@ pub enum BenchCommand {
         /// Training view counts, comma-separated.
         #[arg(long, value_delimiter = ',', default_value = "2,3,5")]
         views: Vec<usize>,
-        /// Methods, comma-separated: full, no-freq, no-geo, uniform-sampling.
+        /// Methods, comma-separated: full, no-freq, no-geo, uniform-sampling, colmap
+        /// (the peer: COLMAP 3.8 triangulating with the known poses; installed with apt if missing).
         #[arg(
             long,
             value_delimiter = ',',
-            default_value = "full,no-freq,no-geo,uniform-sampling"
+            default_value = "full,no-freq,no-geo,uniform-sampling,colmap"
         )]
         methods: Vec<String>,
     },

@@ -1,7 +1,8 @@
 //! `twinvault bench reconstruct`: the seed's Table 1 on synthetic scenes —
-//! Chamfer, F1 and held-out PSNR at 2, 3 and 5 views for the full method and
-//! each ablation — with the 5-view wall time and peak memory.
+//! Chamfer, F1 and held-out PSNR at 2, 3 and 5 views for the full method,
+//! each ablation and the COLMAP peer — with the wall time and peak memory.
 
+mod colmap;
 mod scene;
 
 use std::path::Path;
@@ -28,25 +29,30 @@ pub enum Method {
     NoFreq,
     NoGeo,
     UniformSampling,
+    /// The peer: COLMAP's points triangulated with the known poses.
+    Colmap,
 }
 
 impl Method {
-    pub const ALL: [Method; 4] = [
+    pub const ALL: [Method; 5] = [
         Method::Full,
         Method::NoFreq,
         Method::NoGeo,
         Method::UniformSampling,
+        Method::Colmap,
     ];
 
-    fn options(self) -> ReconstructOptions {
+    /// The project's reconstruction for this row (`None` for the peer).
+    fn options(self) -> Option<ReconstructOptions> {
         let mut o = ReconstructOptions::default();
         match self {
             Method::Full => {}
             Method::NoFreq => o.frequency_enhancement = false,
             Method::NoGeo => o.geometric_priors = false,
             Method::UniformSampling => o.saliency_sampling = false,
+            Method::Colmap => return None,
         }
-        o
+        Some(o)
     }
 
     pub fn parse(s: &str) -> anyhow::Result<Self> {
@@ -55,7 +61,7 @@ impl Method {
             .find(|m| m.name() == s)
             .ok_or_else(|| {
                 anyhow::anyhow!(
-                    "--methods: unknown method {s:?} (full, no-freq, no-geo, uniform-sampling)"
+                    "--methods: unknown method {s:?} (full, no-freq, no-geo, uniform-sampling, colmap)"
                 )
             })
     }
@@ -66,6 +72,7 @@ impl Method {
             Method::NoFreq => "no-freq",
             Method::NoGeo => "no-geo",
             Method::UniformSampling => "uniform-sampling",
+            Method::Colmap => "colmap",
         }
     }
 
@@ -75,6 +82,7 @@ impl Method {
             Method::NoFreq => "without frequency enhancement",
             Method::NoGeo => "without geometric constraints",
             Method::UniformSampling => "with uniform sampling",
+            Method::Colmap => "COLMAP 3.8 (known poses)",
         }
     }
 }
@@ -95,7 +103,10 @@ pub struct Row {
     /// (stereo needs two).
     pub observed_by_one_training_view: f64,
     pub observed_by_two_training_views: f64,
-    /// Mean over the held-out views.
+    /// Points scored: mesh samples every 2.5 cm, or the peer's points, inside
+    /// the box and some route view.
+    pub scored_points: usize,
+    /// Mean over the held-out views (NaN, printed "–", for the peer).
     pub psnr_db: f64,
     /// Median |rendered − true| / true z-depth where the render is opaque.
     pub depth_rel_error: f64,
@@ -121,33 +132,30 @@ pub fn run(
     let tmp = tempfile::tempdir()?;
     let root = dir.unwrap_or(tmp.path());
     let (w, h) = if quick { (160, 120) } else { (320, 240) };
+    let peer = methods.contains(&Method::Colmap).then(colmap::colmap);
     let mut rows = Vec::new();
+    let mut not_available = Vec::new();
     for &scene in scenes {
         let data = synthesise(scene, &root.join(scene.name()), w, h)?;
         for &n in view_counts {
             for &m in methods {
                 let artefacts = root.join(format!("{}-{}-{n}views", scene.name(), m.name()));
-                let row = measure(&data, n, m, quick, &artefacts)?;
+                let row = match (m, &peer) {
+                    (Method::Colmap, Some(Err(why))) => {
+                        let line = format!("{} {n} views: COLMAP not available ({why})", data.name);
+                        if !out.json {
+                            println!("{line}");
+                        }
+                        not_available.push(line);
+                        continue;
+                    }
+                    (Method::Colmap, Some(Ok(colmap))) => {
+                        measure_colmap(&data, n, colmap, &artefacts)?
+                    }
+                    _ => measure(&data, n, m, quick, &artefacts)?,
+                };
                 if !out.json {
-                    println!(
-                        "{:<7} {:<30} {} views  chamfer {:.3} m  F1@10cm {:.3} (P {:.3}, R {:.3} of at most {:.3}/{:.3} seen by 1/2 views)  F1@5cm {:.3}  PSNR {:.2} dB  depth err {:.3}  stereo {} matches, err {:.3}  ({:.0} s, peak {:.0} MB)",
-                        row.scene,
-                        m.label(),
-                        n,
-                        row.chamfer_m,
-                        row.f1_10cm,
-                        row.precision_10cm,
-                        row.recall_10cm,
-                        row.observed_by_one_training_view,
-                        row.observed_by_two_training_views,
-                        row.f1_5cm,
-                        row.psnr_db,
-                        row.depth_rel_error,
-                        row.stereo_matches,
-                        row.stereo_rel_error,
-                        row.seconds,
-                        row.peak_mb
-                    );
+                    print_row(&row, m);
                 }
                 rows.push(row);
             }
@@ -156,10 +164,42 @@ pub fn run(
     if out.json {
         println!(
             "{}",
-            serde_json::to_string_pretty(&serde_json::json!({ "rows": rows }))?
+            serde_json::to_string_pretty(
+                &serde_json::json!({ "rows": rows, "not_available": not_available })
+            )?
         );
     }
     Ok(())
+}
+
+fn print_row(row: &Row, m: Method) {
+    // What a row does not have (the peer renders no views) prints as a dash.
+    let or_dash = |v: f64, digits: usize| {
+        if v.is_finite() {
+            format!("{v:.digits$}")
+        } else {
+            "–".to_string()
+        }
+    };
+    println!(
+        "{:<7} {:<30} {} views  chamfer {:.3} m  F1@10cm {:.3} (P {:.3}, R {:.3} of at most {:.3}/{:.3} seen by 1/2 views)  F1@5cm {:.3}  PSNR {} dB  depth err {}  stereo {} matches, err {}  ({:.0} s, peak {} MB)",
+        row.scene,
+        m.label(),
+        row.views,
+        row.chamfer_m,
+        row.f1_10cm,
+        row.precision_10cm,
+        row.recall_10cm,
+        row.observed_by_one_training_view,
+        row.observed_by_two_training_views,
+        row.f1_5cm,
+        or_dash(row.psnr_db, 2),
+        or_dash(row.depth_rel_error, 3),
+        row.stereo_matches,
+        or_dash(row.stereo_rel_error, 3),
+        row.seconds,
+        or_dash(row.peak_mb, 0)
+    );
 }
 
 /// Trains one cell and scores it; the mesh (GLB) and the first held-out view
@@ -173,7 +213,9 @@ fn measure(
 ) -> anyhow::Result<Row> {
     let train_idx = training_subset(data.views.len(), n);
     let train: Vec<InputView> = train_idx.iter().map(|&i| data.views[i].clone()).collect();
-    let mut options = method.options();
+    let mut options = method
+        .options()
+        .ok_or_else(|| anyhow::anyhow!("{} is not one of the project's methods", method.name()))?;
     options.train.bounds = data.roi;
     if quick {
         options.train.coarse.iterations /= 4;
@@ -226,10 +268,50 @@ fn measure(
             encode_png(&side).map_err(anyhow::Error::msg)?,
         )?;
     }
+    let samples = sample_mesh_surface(&recon.mesh, 0.025, 0);
+    Ok(Row {
+        psnr_db: psnrs.iter().sum::<f64>() / psnrs.len().max(1) as f64,
+        depth_rel_error: depth_error,
+        stereo_matches,
+        stereo_rel_error,
+        seconds,
+        peak_mb,
+        mesh_triangles: recon.mesh.triangles.len(),
+        ..score_geometry(data, &train_idx, method, &samples)
+    })
+}
+
+/// COLMAP's points for one cell, scored like the mesh samples; its files
+/// (images, database, sparse model as text) are kept under `artefacts`.
+fn measure_colmap(
+    data: &BenchScene,
+    n: usize,
+    colmap: &Path,
+    artefacts: &Path,
+) -> anyhow::Result<Row> {
+    let train_idx = training_subset(data.views.len(), n);
+    let train: Vec<&InputView> = train_idx.iter().map(|&i| &data.views[i]).collect();
+    let start = Instant::now();
+    let points = colmap::triangulate(colmap, &train, artefacts)?;
+    Ok(Row {
+        seconds: start.elapsed().as_secs_f64(),
+        ..score_geometry(data, &train_idx, Method::Colmap, &points)
+    })
+}
+
+/// Chamfer and F1 of `points` (inside the box and some route view) against
+/// the truth; the rest of the row is left unmeasured (NaN, 0).
+fn score_geometry(
+    data: &BenchScene,
+    train_idx: &[usize],
+    method: Method,
+    points: &[[f64; 3]],
+) -> Row {
     let cameras: Vec<PinholeCamera> = data.views.iter().map(|v| v.camera).collect();
-    let pred: Vec<[f64; 3]> = sample_mesh_surface(&recon.mesh, 0.025, 0)
-        .into_iter()
-        .filter(|p| inside(p, &data.roi) && in_some_frustum(&cameras, *p))
+    let pred: Vec<[f64; 3]> = points
+        .iter()
+        .filter(|p| inside(p, &data.roi) && in_some_frustum(&cameras, **p))
+        .copied()
         .collect();
     // Accuracy against the whole true surface (a correct guess at an unseen
     // face is not an error); completeness against the observed surface.
@@ -241,13 +323,13 @@ fn measure(
             KdTree::new(&pred).nearest_distances(&data.gt_observed),
         )
     };
-    let (by_one, by_two) = training_coverage(data, &train_idx);
+    let (by_one, by_two) = training_coverage(data, train_idx);
     let f10 = f1_from_distances(&pred_to_gt, &gt_to_pred, 0.10);
     let f5 = f1_from_distances(&pred_to_gt, &gt_to_pred, 0.05);
-    Ok(Row {
+    Row {
         scene: data.name,
         method,
-        views: n,
+        views: train_idx.len(),
         chamfer_m: chamfer_from_distances(&pred_to_gt, &gt_to_pred),
         f1_10cm: f10.f1,
         f1_5cm: f5.f1,
@@ -255,14 +337,15 @@ fn measure(
         recall_10cm: f10.recall,
         observed_by_one_training_view: by_one,
         observed_by_two_training_views: by_two,
-        psnr_db: psnrs.iter().sum::<f64>() / psnrs.len().max(1) as f64,
-        depth_rel_error: depth_error,
-        stereo_matches,
-        stereo_rel_error,
-        seconds,
-        peak_mb,
-        mesh_triangles: recon.mesh.triangles.len(),
-    })
+        scored_points: pred.len(),
+        psnr_db: f64::NAN,
+        depth_rel_error: f64::NAN,
+        stereo_matches: 0,
+        stereo_rel_error: f64::NAN,
+        seconds: f64::NAN,
+        peak_mb: f64::NAN,
+        mesh_triangles: 0,
+    }
 }
 
 /// The rendered view left, the real one right.
