@@ -153,9 +153,10 @@ fn run(colmap: &Path, command: &str, args: &[(&str, &std::ffi::OsStr)]) -> anyho
         out.status.success(),
         "colmap {command} failed ({}): {}",
         out.status,
+        // glog ends a fatal error with a stack trace: name the check instead.
         String::from_utf8_lossy(&out.stderr)
             .lines()
-            .last()
+            .rfind(|l| !l.trim_start().starts_with('@') && !l.starts_with("***"))
             .unwrap_or("")
     );
     Ok(())
