@@ -79,6 +79,14 @@ impl PinholeCamera {
             )
         })
     }
+
+    /// The pixel a world point falls in (row-major index) and its z-depth;
+    /// `None` behind the camera or outside the image.
+    pub fn pixel_of(&self, p: [f64; 3]) -> Option<(usize, f64)> {
+        let (u, v, z) = self.project(p)?;
+        ((0.0..self.width as f64).contains(&u) && (0.0..self.height as f64).contains(&v))
+            .then(|| (v as usize * self.width + u as usize, z))
+    }
 }
 
 /// A test camera at `centre` looking along +y (image right +x, down −z),

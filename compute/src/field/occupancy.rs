@@ -78,13 +78,7 @@ impl Occupancy {
                     let p = field.centre(x, y, z).map(f64::from);
                     let seen = cameras
                         .iter()
-                        .filter(|c| {
-                            c.project(p).is_some_and(|(u, v, depth)| {
-                                depth > near
-                                    && (0.0..c.width as f64).contains(&u)
-                                    && (0.0..c.height as f64).contains(&v)
-                            })
-                        })
+                        .filter(|c| c.pixel_of(p).is_some_and(|(_, depth)| depth > near))
                         .count();
                     bits[b] = seen >= min_views;
                 }

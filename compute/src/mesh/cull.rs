@@ -19,16 +19,12 @@ pub fn keep_seen_triangles(mesh: &Mesh, views: &[(PinholeCamera, &[f32])], toler
                 / 3.0
         });
         views.iter().any(|(cam, distances)| {
-            let Some((u, v, _)) = cam.project(c) else {
+            let Some((pixel, _)) = cam.pixel_of(c) else {
                 return false;
             };
-            if u < 0.0 || v < 0.0 || u >= cam.width as f64 || v >= cam.height as f64 {
-                return false;
-            }
             let o = cam.centre();
             let d = ((c[0] - o[0]).powi(2) + (c[1] - o[1]).powi(2) + (c[2] - o[2]).powi(2)).sqrt();
-            let rendered = f64::from(distances[v as usize * cam.width + u as usize]);
-            (d - rendered).abs() <= f64::from(tolerance)
+            (d - f64::from(distances[pixel])).abs() <= f64::from(tolerance)
         })
     };
     super::keep_triangles(mesh, seen)

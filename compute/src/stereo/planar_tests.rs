@@ -36,6 +36,18 @@ fn matches_on(cam: &PinholeCamera, xs: &[usize], error: &dyn Fn(usize) -> f32) -
         .collect()
 }
 
+/// The default densification of `two_faces` on the lattice of 4.
+fn densify_two_faces(cam: &PinholeCamera, matches: &[StereoDepth]) -> Vec<StereoDepth> {
+    densify(
+        cam,
+        &two_faces(cam),
+        matches,
+        4,
+        &everywhere,
+        &PlanarConfig::default(),
+    )
+}
+
 #[test]
 fn the_blurred_noise_of_one_face_is_one_segment_and_a_step_splits_two() {
     let cam = camera();
@@ -58,14 +70,7 @@ fn the_blurred_noise_of_one_face_is_one_segment_and_a_step_splits_two() {
 fn a_face_matched_on_two_edges_is_filled_between_them_with_its_plane() {
     let cam = camera();
     let matches = matches_on(&cam, &[6, 34], &|_| 0.0);
-    let out = densify(
-        &cam,
-        &two_faces(&cam),
-        &matches,
-        4,
-        &everywhere,
-        &PlanarConfig::default(),
-    );
+    let out = densify_two_faces(&cam, &matches);
     let fills: Vec<&StereoDepth> = out.iter().filter(|m| m.ncc == 0.0).collect();
     assert!(fills.len() > 50, "{} fills", fills.len());
     for m in &fills {
@@ -89,13 +94,6 @@ fn a_face_whose_matches_disagree_is_not_filled() {
     // Depths scattered by ±20 %: no plane holds half of them.
     let scatter = |p: usize| 2.0 * (((p * 2_654_435_761) % 1000) as f32 / 500.0 - 1.0);
     let matches = matches_on(&cam, &[6, 34], &scatter);
-    let out = densify(
-        &cam,
-        &two_faces(&cam),
-        &matches,
-        4,
-        &everywhere,
-        &PlanarConfig::default(),
-    );
+    let out = densify_two_faces(&cam, &matches);
     assert_eq!(out.len(), matches.len(), "only the matches come back");
 }

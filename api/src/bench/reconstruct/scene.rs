@@ -96,12 +96,8 @@ pub fn views_seeing(
     among
         .iter()
         .filter(|&&i| {
-            let c = &views[i].camera;
-            c.project(p).is_some_and(|(u, v, z)| {
-                if u < 0.0 || v < 0.0 || u >= c.width as f64 || v >= c.height as f64 {
-                    return false;
-                }
-                let d = f64::from(depths[i][v as usize * c.width + u as usize]);
+            views[i].camera.pixel_of(p).is_some_and(|(pixel, z)| {
+                let d = f64::from(depths[i][pixel]);
                 d > 0.0 && (z - d).abs() < 0.02f64.max(0.01 * d)
             })
         })
@@ -128,11 +124,7 @@ pub fn training_subset(total: usize, n: usize) -> Vec<usize> {
 
 /// Whether `p` lies in some camera's view, in front of it.
 pub fn in_some_frustum(cameras: &[PinholeCamera], p: [f64; 3]) -> bool {
-    cameras.iter().any(|c| {
-        c.project(p).is_some_and(|(u, v, _)| {
-            u >= 0.0 && v >= 0.0 && u < c.width as f64 && v < c.height as f64
-        })
-    })
+    cameras.iter().any(|c| c.pixel_of(p).is_some())
 }
 
 #[cfg(test)]
