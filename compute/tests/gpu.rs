@@ -258,7 +258,7 @@ fn gpu_gradients_match_the_cpu_backward_pass() {
         let mut t = trainer(&gpu, &field, &background, occ);
         let loss = t.accumulate(&batch).unwrap_or_else(|e| panic!("{e}"));
         let g: Gradients = t.gradients().unwrap_or_else(|e| panic!("{e}"));
-        let mut touched = cpu.touched.clone();
+        let mut touched = cpu.touched().to_vec();
         touched.sort_unstable();
         let (density, d_max) = relative_error(&g.grid, &cpu.grid, |i| i % CHANNELS == 0);
         let (colour, c_max) = relative_error(&g.grid, &cpu.grid, |i| i % CHANNELS != 0);
@@ -285,7 +285,6 @@ fn gpu_adam_steps_match_sparse_adam() {
     let (start, _) = smooth_field(7);
     let mut t = trainer(&gpu, &start, &background, None);
     let (mut cpu_field, mut cpu_bg) = (start.clone(), background.clone());
-    let bg_cells = background.width * background.height;
     let mut adam = SparseAdam::new(
         start.grid.data.len(),
         background.data.len(),
@@ -298,10 +297,7 @@ fn gpu_adam_steps_match_sparse_adam() {
         t.accumulate(&batch).unwrap_or_else(|e| panic!("{e}"));
         let g = t.gradients().unwrap_or_else(|e| panic!("{e}"));
         t.apply();
-        let mut grads = GradBuf::new(start.grid.voxel_count(), bg_cells);
-        grads.grid = g.grid;
-        grads.background = g.background;
-        grads.touched = g.touched;
+        let grads = GradBuf::with_gradients(g.grid, g.background, &g.touched);
         adam.step(&mut cpu_field, &mut cpu_bg.data, &grads);
         let (gpu_field, gpu_bg) = t.download().unwrap_or_else(|e| panic!("{e}"));
         let field_diff = max_abs_diff(&gpu_field.grid.data, &cpu_field.grid.data);

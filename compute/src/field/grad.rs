@@ -1,6 +1,8 @@
 //! Gradient accumulation over the voxels a batch touched, and the sparse Adam
 //! step that updates only those (a dense step would cost the whole grid).
 
+use rayon::prelude::*;
+
 use super::background::{BG_CHANNELS, BgTaps};
 use super::grid::{CHANNELS, Corners, DENSITY, VoxelField};
 
@@ -9,8 +11,9 @@ use super::grid::{CHANNELS, Corners, DENSITY, VoxelField};
 pub struct GradBuf {
     pub grid: Vec<f32>,
     pub background: Vec<f32>,
-    /// Voxels with a non-zero gradient, each once.
-    pub touched: Vec<u32>,
+    /// Voxels with a non-zero gradient, each once, and their bitmap (the
+    /// two kept in step, so the fields are private).
+    touched: Vec<u32>,
     marked: Vec<u64>,
 }
 
@@ -22,6 +25,25 @@ impl GradBuf {
             touched: Vec::new(),
             marked: vec![0; voxels.div_ceil(64)],
         }
+    }
+
+    /// Gradients worked out elsewhere (the GPU path's) over the voxels `touched`.
+    pub fn with_gradients(grid: Vec<f32>, background: Vec<f32>, touched: &[u32]) -> Self {
+        let mut buf = Self {
+            marked: vec![0; (grid.len() / CHANNELS).div_ceil(64)],
+            grid,
+            background,
+            touched: Vec::with_capacity(touched.len()),
+        };
+        for &v in touched {
+            buf.mark(v);
+        }
+        buf
+    }
+
+    /// Voxels with a non-zero gradient, each once, in the order first touched.
+    pub fn touched(&self) -> &[u32] {
+        &self.touched
     }
 
     pub fn add_corners(&mut self, corners: &Corners, d_raw: &[f32; CHANNELS]) {
@@ -140,6 +162,8 @@ impl SparseAdam {
     }
 
     /// One step on the voxels `grads` touched and on the whole background.
+    /// The grid is cut into runs of voxels stepped on every thread; each
+    /// parameter's update is the same whatever the cut.
     pub fn step(&mut self, field: &mut VoxelField, bg: &mut [f32], grads: &GradBuf) {
         self.step += 1;
         let c1 = 1.0 - self.beta1.powi(self.step);
@@ -153,24 +177,42 @@ impl SparseAdam {
             *v = b2 * *v + (1.0 - b2) * g * g;
             *p -= lr * (*m / c1) / ((*v / c2).sqrt() + ADAM_EPSILON);
         };
-        for &vox in &grads.touched {
-            let o = vox as usize * CHANNELS;
-            for c in 0..CHANNELS {
-                let lr = if c == DENSITY {
-                    self.lr_density
-                } else {
-                    self.lr_colour
-                };
-                let i = o + c;
-                update(
-                    &mut field.grid.data[i],
-                    &mut self.m[i],
-                    &mut self.v[i],
-                    grads.grid[i],
-                    lr,
-                );
+        let lr = |c: usize| {
+            if c == DENSITY {
+                self.lr_density
+            } else {
+                self.lr_colour
             }
-        }
+        };
+        // Runs of whole bitmap words, so a run's voxels are found from its bits
+        // in order (a sequential sweep of its part of the grid).
+        let words = grads
+            .marked
+            .len()
+            .div_ceil(8 * rayon::current_num_threads())
+            .max(1);
+        let run = words * 64 * CHANNELS;
+        field
+            .grid
+            .data
+            .par_chunks_mut(run)
+            .zip(self.m.par_chunks_mut(run))
+            .zip(self.v.par_chunks_mut(run))
+            .zip(grads.grid.par_chunks(run))
+            .zip(grads.marked.par_chunks(words))
+            .for_each(|((((data, m), v), g), marked)| {
+                for (w, &bits) in marked.iter().enumerate() {
+                    let mut bits = bits;
+                    while bits != 0 {
+                        let o = (w * 64 + bits.trailing_zeros() as usize) * CHANNELS;
+                        bits &= bits - 1;
+                        for c in 0..CHANNELS {
+                            let i = o + c;
+                            update(&mut data[i], &mut m[i], &mut v[i], g[i], lr(c));
+                        }
+                    }
+                }
+            });
         for (i, p) in bg.iter_mut().enumerate() {
             update(
                 p,

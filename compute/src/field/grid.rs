@@ -31,7 +31,15 @@ pub struct VoxelField {
 }
 
 pub fn softplus(x: f32) -> f32 {
-    if x > 20.0 { x } else { x.exp().ln_1p() }
+    if x > 20.0 {
+        x
+    } else if x < -20.0 {
+        // ln(1 + e) rounds to e itself for e < 2⁻²⁴: empty space, the common
+        // case, skips the logarithm.
+        x.exp()
+    } else {
+        x.exp().ln_1p()
+    }
 }
 
 pub fn sigmoid(x: f32) -> f32 {
@@ -84,7 +92,8 @@ impl VoxelField {
                 return None;
             }
             let g = g.clamp(0.0, top);
-            let i = (g.floor() as usize).min(d[k].saturating_sub(2));
+            // g ≥ 0, so truncation is the floor (and no libm call).
+            let i = (g as usize).min(d[k].saturating_sub(2));
             base[k] = i;
             frac[k] = g - i as f32;
         }
@@ -93,12 +102,13 @@ impl VoxelField {
             ..Corners::default()
         };
         let [fx, fy, fz] = frac;
+        // Index steps to the +1 corner along each axis (0 on a one-voxel axis).
+        let strides = [1, d[0], d[0] * d[1]];
+        let step = [0, 1, 2].map(|k| if base[k] + 1 < d[k] { strides[k] } else { 0 });
+        let first = self.voxel_index(base[0], base[1], base[2]);
         for n in 0..8 {
             let (dx, dy, dz) = (n & 1, (n >> 1) & 1, (n >> 2) & 1);
-            let x = (base[0] + dx).min(d[0] - 1);
-            let y = (base[1] + dy).min(d[1] - 1);
-            let z = (base[2] + dz).min(d[2] - 1);
-            c.voxel[n] = self.voxel_index(x, y, z) as u32;
+            c.voxel[n] = (first + dx * step[0] + dy * step[1] + dz * step[2]) as u32;
             let wx = if dx == 1 { fx } else { 1.0 - fx };
             let wy = if dy == 1 { fy } else { 1.0 - fy };
             let wz = if dz == 1 { fz } else { 1.0 - fz };
@@ -117,6 +127,16 @@ impl VoxelField {
             for (acc, x) in out.iter_mut().zip(v) {
                 *acc += w * x;
             }
+        }
+        out
+    }
+
+    /// The raw density alone at the corners' point (the same value as
+    /// [`Self::interpolate`]'s, at an eighth of the reads).
+    pub fn interpolate_density(&self, c: &Corners) -> f32 {
+        let mut out = 0f32;
+        for n in 0..8 {
+            out += c.weight[n] * self.grid.data[c.voxel[n] as usize * CHANNELS + DENSITY];
         }
         out
     }

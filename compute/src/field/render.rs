@@ -80,6 +80,16 @@ pub struct RayScratch {
     background: Option<(BgTaps, [f32; BG_CHANNELS], f32, f32)>,
 }
 
+/// Samples less opaque than this are skipped.
+const MIN_ALPHA: f32 = 1e-6;
+
+/// A raw density below which a sample's opacity over `step` is surely under
+/// [`MIN_ALPHA`] (a factor e below the exact cut, against rounding).
+fn negligible_raw_density(field: &VoxelField, step: f32) -> f32 {
+    let sigma = -(1.0 - f64::from(MIN_ALPHA)).ln() / f64::from(step);
+    (sigma.exp_m1().ln() - 1.0) as f32 - field.density_shift
+}
+
 /// Renders one ray; `offset` in [0, 1) shifts the samples (stratified jitter).
 pub fn render_ray(
     field: &VoxelField,
@@ -97,6 +107,7 @@ pub fn render_ray(
     let (t_enter, t_exit) = field
         .ray_box(ray.origin, ray.dir)
         .map_or((0.0, 0.0), |(a, b)| (a.max(settings.near), b));
+    let raw_cut = negligible_raw_density(field, settings.step);
     let mut t = t_enter + offset * settings.step;
     while t < t_exit && transmittance > settings.min_transmittance {
         let p = point(ray, t);
@@ -107,11 +118,16 @@ pub fn render_ray(
         let Some(corners) = field.corners(p) else {
             continue;
         };
-        let raw = field.interpolate(&corners);
         out.samples += 1;
+        // Most samples of an occupied block are empty: their density decides
+        // that before the colours are read and any exp or log is taken.
+        if field.interpolate_density(&corners) < raw_cut {
+            continue;
+        }
+        let raw = field.interpolate(&corners);
         let sigma = field.sigma(raw[DENSITY]);
         let alpha = 1.0 - (-sigma * settings.step).exp();
-        if alpha < 1e-6 {
+        if alpha < MIN_ALPHA {
             continue;
         }
         let colour = [

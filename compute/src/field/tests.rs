@@ -54,9 +54,9 @@ fn analytic_gradients_match_finite_differences() {
     assert!(out.samples > 10, "the ray crosses the box");
     let mut grads = GradBuf::new(field.grid.voxel_count(), bg.width * bg.height);
     backward_ray(&field, &s, &scratch, &g, &mut grads);
-    assert!(grads.touched.len() > 20);
+    assert!(grads.touched().len() > 20);
     let mut checked = 0;
-    for &v in grads.touched.iter() {
+    for &v in grads.touched().iter() {
         for c in 0..CHANNELS {
             let i = v as usize * CHANNELS + c;
             let h = 1e-2;
@@ -105,13 +105,13 @@ fn distortion_gradient_matches_finite_differences() {
     let mut grads = GradBuf::new(field.grid.voxel_count(), bg.width * bg.height);
     backward_ray(&field, &s, &scratch, &g, &mut grads);
     let largest = grads
-        .touched
+        .touched()
         .iter()
         .map(|&v| grads.grid[v as usize * CHANNELS + DENSITY].abs())
         .fold(0f32, f32::max);
     assert!(largest > 1e-3, "largest gradient {largest}");
     let mut nonzero = 0;
-    for &v in grads.touched.iter() {
+    for &v in grads.touched().iter() {
         let i = v as usize * CHANNELS + DENSITY;
         let h = 1e-2;
         let (mut a, mut b) = (field.clone(), field.clone());
@@ -263,4 +263,20 @@ fn training_grows_density_where_the_views_agree_on_a_surface() {
     );
     assert!(out.opacity > 0.8, "opacity {}", out.opacity);
     assert!((out.depth - 1.0).abs() < 0.15, "depth {}", out.depth);
+}
+
+#[test]
+fn the_fast_paths_give_the_exact_values() {
+    // softplus skips the logarithm far below zero: the same bits.
+    for k in 0..2000 {
+        let x = -20.0 - k as f32 * 0.01;
+        assert_eq!(softplus(x).to_bits(), x.exp().ln_1p().to_bits(), "{x}");
+    }
+    // The density read alone is the full interpolation's first channel.
+    let (field, _) = small_field();
+    let c = field.corners([0.53, 0.41, 0.77]).expect("inside");
+    assert_eq!(
+        field.interpolate_density(&c),
+        field.interpolate(&c)[DENSITY]
+    );
 }
