@@ -32,6 +32,21 @@ impl Background {
         }
     }
 
+    /// Every direction starts at `rgb` (each in (0, 1)), its luminance as the
+    /// auxiliary channel.
+    pub fn uniform(width: usize, height: usize, rgb: [f32; 3]) -> Self {
+        let luma = 0.299 * rgb[0] + 0.587 * rgb[1] + 0.114 * rgb[2];
+        let raw = [rgb[0], rgb[1], rgb[2], luma].map(|c| {
+            let c = c.clamp(1e-3, 1.0 - 1e-3);
+            (c / (1.0 - c)).ln()
+        });
+        Self {
+            width,
+            height,
+            data: raw.repeat(width * height),
+        }
+    }
+
     /// The lookup for a unit direction (+Z up).
     pub fn taps(&self, dir: [f32; 3]) -> BgTaps {
         let lon = dir[1].atan2(dir[0]) / std::f32::consts::TAU + 0.5;
@@ -73,5 +88,24 @@ impl Background {
             }
         }
         raw.map(sigmoid)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_uniform_background_is_its_colour_in_every_direction() {
+        let bg = Background::uniform(8, 4, [0.98, 0.5, 0.2]);
+        for dir in [[1.0, 0.0, 0.0], [0.0, -0.6, 0.8], [0.0, 0.0, -1.0]] {
+            let c = bg.colour(&bg.taps(dir));
+            for (got, want) in
+                c.iter()
+                    .zip([0.98, 0.5, 0.2, 0.299 * 0.98 + 0.587 * 0.5 + 0.114 * 0.2])
+            {
+                assert!((got - want).abs() < 1e-5, "{dir:?}: {c:?}");
+            }
+        }
     }
 }

@@ -87,6 +87,10 @@ pub struct TrainConfig {
     pub min_covisible_views: usize,
     /// Opacity of one voxel of the initial field.
     pub alpha_init: f32,
+    /// The colour every direction of the background starts at (`None`: mid
+    /// grey). Images composited on a known colour (Blender's white) give it
+    /// here, or directions no training view saw stay grey in novel views.
+    pub background_init: Option<[f32; 3]>,
     pub near: f32,
     pub seed: u64,
 }
@@ -97,7 +101,10 @@ impl Default for TrainConfig {
             bounds: [[-1.0; 3], [1.0; 3]],
             coarse: StageConfig {
                 voxel_size: 0.2,
-                iterations: 600,
+                // 400 + 600 over 600 + 900 on the full-size 5-view scenes: F1@10cm
+                // 0.159 -> 0.158 (bridge), 0.427 -> 0.421 (tunnel), PSNR within
+                // 0.05 dB, in two thirds of the time (the 120 s goal).
+                iterations: 400,
                 rays_per_batch: 4096,
                 // Opaque at 0.2 m takes about 30 raw units above the initial
                 // shift: at 0.1 a voxel needs 300 steps, more than the
@@ -109,7 +116,7 @@ impl Default for TrainConfig {
             // (bridge), 0.161 -> 0.206 (tunnel), in about half the time.
             fine: StageConfig {
                 voxel_size: 0.15,
-                iterations: 900,
+                iterations: 600,
                 rays_per_batch: 4096,
                 lr_density: 0.4,
                 lr_colour: 0.08,
@@ -140,6 +147,7 @@ impl Default for TrainConfig {
             // per view, half the time (fewer blocks sampled).
             min_covisible_views: 2,
             alpha_init: 1e-4,
+            background_init: None,
             near: 0.2,
             seed: 0,
         }
@@ -204,7 +212,10 @@ pub fn train(
     let c = config.coarse.voxel_size;
     let dims = [0, 1, 2].map(|k| (((hi[k] - lo[k]) / c).ceil() as usize).max(2));
     let mut field = VoxelField::empty(dims, lo, c, config.alpha_init);
-    let mut background = Background::new(32, 16);
+    let mut background = match config.background_init {
+        Some(rgb) => Background::uniform(32, 16, rgb),
+        None => Background::new(32, 16),
+    };
     let mut stage = pool.stage(views, config, cancel, None);
     let coarse_settings = settings_for(&field, config);
     if !any_ray_hits(views, &field, &coarse_settings) {
