@@ -36,19 +36,27 @@ pub fn run(cmd: &BenchCommand, out: Output) -> anyhow::Result<()> {
             scenes,
             views,
             methods,
+            iterations_scale,
         } => {
             let scenes = scenes
                 .iter()
                 .map(|s| {
-                    s.parse()
-                        .map_err(|e: String| anyhow::anyhow!("--scenes: {e}"))
+                    s.parse::<reconstruct::TableScene>()
+                        .map_err(|e| anyhow::anyhow!("--scenes: {e}"))
                 })
                 .collect::<anyhow::Result<Vec<_>>>()?;
             let methods = methods
                 .iter()
                 .map(|m| reconstruct::Method::parse(m))
                 .collect::<Result<Vec<_>, _>>()?;
-            reconstruct::run(*quick, dir.as_deref(), &scenes, views, &methods, out)
+            let table = reconstruct::Table {
+                quick: *quick,
+                iterations_scale: *iterations_scale,
+                scenes,
+                view_counts: views.clone(),
+                methods,
+            };
+            reconstruct::run(&table, dir.as_deref(), out)
         }
         BenchCommand::Update { quick, dir, scenes } => {
             let scenes = scenes

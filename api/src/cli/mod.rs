@@ -355,7 +355,8 @@ pub enum BenchCommand {
         /// Scratch folder for the synthetic scenes (default: a temporary one).
         #[arg(long)]
         dir: Option<PathBuf>,
-        /// Scenes, comma-separated.
+        /// Scenes, comma-separated: bridge, tunnel (synthetic) and lego (the real
+        /// Blender scene at its 8 views, PSNR only; `TWINVAULT_LEGO` or ../shared/data/lego).
         #[arg(long, value_delimiter = ',', default_value = "bridge,tunnel")]
         scenes: Vec<String>,
         /// Training view counts, comma-separated.
@@ -369,6 +370,9 @@ pub enum BenchCommand {
             default_value = "full,no-freq,no-geo,uniform-sampling,colmap"
         )]
         methods: Vec<String>,
+        /// Multiplies the project's training iterations (on top of --quick's quarter).
+        #[arg(long, default_value_t = 1.0)]
+        iterations_scale: f64,
     },
     /// Table 4 of the seed: report quality (ROUGE-L, BLEU-4, rating and citation
     /// accuracy) of the template, retrieval without geometry and the full chain.

@@ -1,25 +1,26 @@
 //! `twinvault bench reconstruct`: the seed's Table 1 on synthetic scenes —
 //! Chamfer, F1 and held-out PSNR at 2, 3 and 5 views for the full method,
-//! each ablation and the COLMAP peer — with the wall time and peak memory.
+//! each ablation and the COLMAP peer — with the wall time and peak memory —
+//! and held-out PSNR on the real `lego` at 8 views.
 
 mod colmap;
+mod lego;
 mod scene;
+mod score;
 
 use std::path::Path;
 use std::time::Instant;
 
 use serde::Serialize;
-use twinvault_compute::field::PinholeCamera;
 use twinvault_compute::freq::ImageF32;
 use twinvault_compute::inputs::encode_png;
-use twinvault_compute::metrics::{
-    KdTree, chamfer_from_distances, f1_from_distances, psnr, sample_mesh_surface,
-};
+use twinvault_compute::metrics::{psnr, sample_mesh_surface};
 use twinvault_compute::reconstruct::{InputView, ReconstructOptions, reconstruct, render_view};
 use twinvault_ingest::synth::Scene;
 
 use crate::output::Output;
-use scene::{BenchScene, in_some_frustum, synthesise, training_subset, views_seeing};
+use scene::{BenchScene, synthesise, training_subset};
+use score::{median_depth_error, score_geometry, stereo_accuracy};
 
 /// One method of the table.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -120,25 +121,82 @@ pub struct Row {
     pub mesh_triangles: usize,
 }
 
-/// Runs the table for `scenes`, at each of `view_counts`, for `methods`.
-pub fn run(
-    quick: bool,
-    dir: Option<&Path>,
-    scenes: &[Scene],
-    view_counts: &[usize],
-    methods: &[Method],
-    out: Output,
-) -> anyhow::Result<()> {
+/// A scene of the table: synthetic, with its true geometry, or the real lego.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TableScene {
+    Synthetic(Scene),
+    Lego,
+}
+
+impl std::str::FromStr for TableScene {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        if s == "lego" {
+            return Ok(Self::Lego);
+        }
+        s.parse()
+            .map(Self::Synthetic)
+            .map_err(|e: String| format!("{e}, or lego (../shared/data/lego)"))
+    }
+}
+
+/// What one run of the table measures.
+#[derive(Clone, Debug)]
+pub struct Table {
+    /// 160×120 images (lego: halved) and a quarter of the iterations.
+    pub quick: bool,
+    /// Multiplies the project's training iterations.
+    pub iterations_scale: f64,
+    pub scenes: Vec<TableScene>,
+    pub view_counts: Vec<usize>,
+    pub methods: Vec<Method>,
+}
+
+/// Runs the table: each scene at each view count (lego: at its 8 views,
+/// without the peer), for each method.
+pub fn run(table: &Table, dir: Option<&Path>, out: Output) -> anyhow::Result<()> {
+    let Table {
+        quick,
+        scenes,
+        view_counts,
+        methods,
+        ..
+    } = table;
+    let quick = *quick;
     let tmp = tempfile::tempdir()?;
     let root = dir.unwrap_or(tmp.path());
     let (w, h) = if quick { (160, 120) } else { (320, 240) };
     let peer = methods.contains(&Method::Colmap).then(colmap::colmap);
     let mut rows = Vec::new();
     let mut not_available = Vec::new();
-    for &scene in scenes {
+    let emit = |row: Row, rows: &mut Vec<Row>| {
+        if !out.json {
+            print_row(&row);
+        }
+        rows.push(row);
+    };
+    for &scene in scenes.iter() {
+        let scene = match scene {
+            TableScene::Synthetic(s) => s,
+            TableScene::Lego => {
+                let data = lego::load(&lego::data_dir(), quick)?;
+                for &m in methods.iter() {
+                    if m == Method::Colmap {
+                        not_available.push(
+                            "lego: COLMAP not scored (the data set has no true surface)".into(),
+                        );
+                        continue;
+                    }
+                    let artefacts = root.join(format!("lego-{}", m.name()));
+                    emit(lego::measure(&data, m, table, &artefacts)?, &mut rows);
+                }
+                continue;
+            }
+        };
         let data = synthesise(scene, &root.join(scene.name()), w, h)?;
-        for &n in view_counts {
-            for &m in methods {
+        for &n in view_counts.iter() {
+            for &m in methods.iter() {
                 let artefacts = root.join(format!("{}-{}-{n}views", scene.name(), m.name()));
                 let row = match (m, &peer) {
                     (Method::Colmap, Some(Err(why))) => {
@@ -152,12 +210,9 @@ pub fn run(
                     (Method::Colmap, Some(Ok(colmap))) => {
                         measure_colmap(&data, n, colmap, &artefacts)?
                     }
-                    _ => measure(&data, n, m, quick, &artefacts)?,
+                    _ => measure(&data, n, m, table, &artefacts)?,
                 };
-                if !out.json {
-                    print_row(&row, m);
-                }
-                rows.push(row);
+                emit(row, &mut rows);
             }
         }
     }
@@ -172,8 +227,9 @@ pub fn run(
     Ok(())
 }
 
-fn print_row(row: &Row, m: Method) {
-    // What a row does not have (the peer renders no views) prints as a dash.
+fn print_row(row: &Row) {
+    // What a row does not have (the peer renders no views, lego has no true
+    // surface) prints as a dash.
     let or_dash = |v: f64, digits: usize| {
         if v.is_finite() {
             format!("{v:.digits$}")
@@ -182,17 +238,17 @@ fn print_row(row: &Row, m: Method) {
         }
     };
     println!(
-        "{:<7} {:<30} {} views  chamfer {:.3} m  F1@10cm {:.3} (P {:.3}, R {:.3} of at most {:.3}/{:.3} seen by 1/2 views)  F1@5cm {:.3}  PSNR {} dB  depth err {}  stereo {} matches, err {}  ({:.0} s, peak {} MB)",
+        "{:<7} {:<30} {} views  chamfer {} m  F1@10cm {} (P {}, R {} of at most {}/{} seen by 1/2 views)  F1@5cm {}  PSNR {} dB  depth err {}  stereo {} matches, err {}  ({:.0} s, peak {} MB)",
         row.scene,
-        m.label(),
+        row.method.label(),
         row.views,
-        row.chamfer_m,
-        row.f1_10cm,
-        row.precision_10cm,
-        row.recall_10cm,
-        row.observed_by_one_training_view,
-        row.observed_by_two_training_views,
-        row.f1_5cm,
+        or_dash(row.chamfer_m, 3),
+        or_dash(row.f1_10cm, 3),
+        or_dash(row.precision_10cm, 3),
+        or_dash(row.recall_10cm, 3),
+        or_dash(row.observed_by_one_training_view, 3),
+        or_dash(row.observed_by_two_training_views, 3),
+        or_dash(row.f1_5cm, 3),
         or_dash(row.psnr_db, 2),
         or_dash(row.depth_rel_error, 3),
         row.stereo_matches,
@@ -202,28 +258,41 @@ fn print_row(row: &Row, m: Method) {
     );
 }
 
-/// Trains one cell and scores it; the mesh (GLB) and the first held-out view
-/// (rendered beside the real one, PNG) are written under `artefacts`.
-fn measure(
-    data: &BenchScene,
-    n: usize,
+/// A trained cell: the reconstruction, its cost and its held-out PSNR.
+pub(super) struct TrainedCell {
+    recon: twinvault_compute::reconstruct::Reconstruction,
+    seconds: f64,
+    peak_mb: f64,
+    psnr_db: f64,
+}
+
+/// Trains `method` on `train` inside `roi` (the background starting at
+/// `background`, grey when `None`) and renders `held_out` (the training views
+/// when empty) for PSNR; the mesh (GLB) and the first held-out view (rendered
+/// beside the real one, PNG) are written under `artefacts`.
+pub(super) fn train_cell(
+    train: &[InputView],
+    held_out: &[&InputView],
+    (roi, background): ([[f64; 3]; 2], Option<[f32; 3]>),
     method: Method,
-    quick: bool,
+    table: &Table,
     artefacts: &Path,
-) -> anyhow::Result<Row> {
-    let train_idx = training_subset(data.views.len(), n);
-    let train: Vec<InputView> = train_idx.iter().map(|&i| data.views[i].clone()).collect();
+) -> anyhow::Result<TrainedCell> {
     let mut options = method
         .options()
         .ok_or_else(|| anyhow::anyhow!("{} is not one of the project's methods", method.name()))?;
-    options.train.bounds = data.roi;
-    if quick {
+    options.train.bounds = roi;
+    options.train.background_init = background;
+    if table.quick {
         options.train.coarse.iterations /= 4;
         options.train.fine.iterations /= 4;
     }
+    options
+        .scale_iterations(table.iterations_scale)
+        .map_err(|e| anyhow::anyhow!("--iterations-scale: {e}"))?;
     super::reset_peak();
     let start = Instant::now();
-    let recon = reconstruct(&train, &options, None, &mut |p| {
+    let recon = reconstruct(train, &options, None, &mut |p| {
         if p.iteration % 100 == 1 || p.iteration == p.iterations {
             eprintln!(
                 "  {} {}/{} mse {:.5}",
@@ -233,50 +302,79 @@ fn measure(
     })?;
     let seconds = start.elapsed().as_secs_f64();
     let peak_mb = super::peak_mb();
-    let held_out: Vec<&InputView> = (0..data.views.len())
-        .filter(|i| !train_idx.contains(i))
-        .map(|i| &data.views[i])
-        .collect();
-    // Held-out views, or the training views when none is left out.
-    let eval_idx: Vec<usize> = if held_out.is_empty() {
-        train_idx.clone()
+    let scored: Vec<&InputView> = if held_out.is_empty() {
+        train.iter().collect()
     } else {
-        (0..data.views.len())
-            .filter(|i| !train_idx.contains(i))
-            .collect()
+        held_out.to_vec()
     };
-    let depth_error = median_depth_error(data, &recon.trained, &eval_idx);
-    let (stereo_matches, stereo_rel_error) =
-        stereo_accuracy(data, &train_idx, &recon.stereo_depths);
-    let renders: Vec<ImageF32> = held_out
+    let renders: Vec<ImageF32> = scored
         .iter()
         .map(|v| render_view(&recon.trained, &v.camera).image)
         .collect();
     let psnrs: Vec<f64> = renders
         .iter()
-        .zip(&held_out)
+        .zip(&scored)
         .map(|(r, v)| psnr(r, &v.image))
         .collect();
     std::fs::create_dir_all(artefacts)?;
     if !recon.mesh.triangles.is_empty() {
         twinvault_ingest::geometry::glb::write_glb(&recon.mesh, &artefacts.join("mesh.glb"))?;
     }
-    if let (Some(r), Some(v)) = (renders.first(), held_out.first()) {
+    if let (Some(r), Some(v)) = (renders.first(), scored.first()) {
         let side = side_by_side(r, &v.image);
         std::fs::write(
             artefacts.join("held_out.png"),
             encode_png(&side).map_err(anyhow::Error::msg)?,
         )?;
     }
-    let samples = sample_mesh_surface(&recon.mesh, 0.025, 0);
-    Ok(Row {
+    Ok(TrainedCell {
         psnr_db: psnrs.iter().sum::<f64>() / psnrs.len().max(1) as f64,
+        recon,
+        seconds,
+        peak_mb,
+    })
+}
+
+/// Trains one cell of a synthetic scene and scores it against the truth.
+fn measure(
+    data: &BenchScene,
+    n: usize,
+    method: Method,
+    table: &Table,
+    artefacts: &Path,
+) -> anyhow::Result<Row> {
+    let train_idx = training_subset(data.views.len(), n);
+    let train: Vec<InputView> = train_idx.iter().map(|&i| data.views[i].clone()).collect();
+    let held_out_idx: Vec<usize> = (0..data.views.len())
+        .filter(|i| !train_idx.contains(i))
+        .collect();
+    let held_out: Vec<&InputView> = held_out_idx.iter().map(|&i| &data.views[i]).collect();
+    let cell = train_cell(
+        &train,
+        &held_out,
+        (data.roi, None),
+        method,
+        table,
+        artefacts,
+    )?;
+    // Held-out views, or the training views when none is left out.
+    let eval_idx = if held_out_idx.is_empty() {
+        &train_idx
+    } else {
+        &held_out_idx
+    };
+    let depth_error = median_depth_error(data, &cell.recon.trained, eval_idx);
+    let (stereo_matches, stereo_rel_error) =
+        stereo_accuracy(data, &train_idx, &cell.recon.stereo_depths);
+    let samples = sample_mesh_surface(&cell.recon.mesh, 0.025, 0);
+    Ok(Row {
+        psnr_db: cell.psnr_db,
         depth_rel_error: depth_error,
         stereo_matches,
         stereo_rel_error,
-        seconds,
-        peak_mb,
-        mesh_triangles: recon.mesh.triangles.len(),
+        seconds: cell.seconds,
+        peak_mb: cell.peak_mb,
+        mesh_triangles: cell.recon.mesh.triangles.len(),
         ..score_geometry(data, &train_idx, method, &samples)
     })
 }
@@ -299,55 +397,6 @@ fn measure_colmap(
     })
 }
 
-/// Chamfer and F1 of `points` (inside the box and some route view) against
-/// the truth; the rest of the row is left unmeasured (NaN, 0).
-fn score_geometry(
-    data: &BenchScene,
-    train_idx: &[usize],
-    method: Method,
-    points: &[[f64; 3]],
-) -> Row {
-    let cameras: Vec<PinholeCamera> = data.views.iter().map(|v| v.camera).collect();
-    let pred: Vec<[f64; 3]> = points
-        .iter()
-        .filter(|p| inside(p, &data.roi) && in_some_frustum(&cameras, **p))
-        .copied()
-        .collect();
-    // Accuracy against the whole true surface (a correct guess at an unseen
-    // face is not an error); completeness against the observed surface.
-    let (pred_to_gt, gt_to_pred) = if pred.is_empty() {
-        (Vec::new(), vec![f64::INFINITY; data.gt_observed.len()])
-    } else {
-        (
-            KdTree::new(&data.gt_points).nearest_distances(&pred),
-            KdTree::new(&pred).nearest_distances(&data.gt_observed),
-        )
-    };
-    let (by_one, by_two) = training_coverage(data, train_idx);
-    let f10 = f1_from_distances(&pred_to_gt, &gt_to_pred, 0.10);
-    let f5 = f1_from_distances(&pred_to_gt, &gt_to_pred, 0.05);
-    Row {
-        scene: data.name,
-        method,
-        views: train_idx.len(),
-        chamfer_m: chamfer_from_distances(&pred_to_gt, &gt_to_pred),
-        f1_10cm: f10.f1,
-        f1_5cm: f5.f1,
-        precision_10cm: f10.precision,
-        recall_10cm: f10.recall,
-        observed_by_one_training_view: by_one,
-        observed_by_two_training_views: by_two,
-        scored_points: pred.len(),
-        psnr_db: f64::NAN,
-        depth_rel_error: f64::NAN,
-        stereo_matches: 0,
-        stereo_rel_error: f64::NAN,
-        seconds: f64::NAN,
-        peak_mb: f64::NAN,
-        mesh_triangles: 0,
-    }
-}
-
 /// The rendered view left, the real one right.
 fn side_by_side(a: &ImageF32, b: &ImageF32) -> ImageF32 {
     let mut out = ImageF32::filled(a.width + b.width, a.height.max(b.height), 3, 0.0);
@@ -362,70 +411,4 @@ fn side_by_side(a: &ImageF32, b: &ImageF32) -> ImageF32 {
         }
     }
     out
-}
-
-fn median_depth_error(
-    data: &BenchScene,
-    trained: &twinvault_compute::field::TrainedField,
-    views: &[usize],
-) -> f64 {
-    let mut errors = Vec::new();
-    for &i in views {
-        let cam = &data.views[i].camera;
-        let r = render_view(trained, cam);
-        for (p, gt) in data.depths[i].iter().enumerate() {
-            if *gt <= 0.0 || r.opacity[p] < 0.5 {
-                continue;
-            }
-            let ray = cam.ray(p % cam.width, p / cam.width);
-            let cos = cam.depth_cosine(&ray);
-            errors.push((f64::from(r.depth[p]) * cos - f64::from(*gt)).abs() / f64::from(*gt));
-        }
-    }
-    if errors.is_empty() {
-        f64::NAN
-    } else {
-        super::median(&mut errors)
-    }
-}
-
-/// How many stereo depths the training views `train_idx` got, and their
-/// median error against the true depth where the true point is in the box.
-fn stereo_accuracy(
-    data: &BenchScene,
-    train_idx: &[usize],
-    stereo_depths: &[Vec<(usize, f32)>],
-) -> (usize, f64) {
-    let mut errors = Vec::new();
-    for (depths, &i) in stereo_depths.iter().zip(train_idx) {
-        let cam = &data.views[i].camera;
-        for &(p, distance) in depths {
-            let gt = f64::from(data.depths[i][p]);
-            let ray = cam.ray(p % cam.width, p / cam.width);
-            let cos = cam.depth_cosine(&ray);
-            let truth = twinvault_compute::field::point(&ray, (gt / cos) as f32).map(f64::from);
-            if gt > 0.0 && inside(&truth, &data.roi) {
-                errors.push((f64::from(distance) * cos - gt).abs() / gt);
-            }
-        }
-    }
-    let matches = stereo_depths.iter().map(Vec::len).sum();
-    (matches, super::median(&mut errors))
-}
-
-/// Shares of the observed surface that at least one, and at least two, of the
-/// training views see.
-fn training_coverage(data: &BenchScene, train_idx: &[usize]) -> (f64, f64) {
-    let counts: Vec<usize> = data
-        .gt_observed
-        .iter()
-        .map(|p| views_seeing(&data.views, &data.depths, train_idx, *p))
-        .collect();
-    let share =
-        |k: usize| counts.iter().filter(|&&c| c >= k).count() as f64 / counts.len().max(1) as f64;
-    (share(1), share(2))
-}
-
-fn inside(p: &[f64; 3], roi: &[[f64; 3]; 2]) -> bool {
-    (0..3).all(|k| p[k] >= roi[0][k] && p[k] <= roi[1][k])
 }
