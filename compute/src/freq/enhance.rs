@@ -25,7 +25,11 @@ impl Default for EnhanceConfig {
     fn default() -> Self {
         Self {
             subbands: 4,
-            lambda_base: 0.8,
+            // The seed gives no value. 3 over 0.8 on the quick table's full
+            // method: F1@10cm bridge 0.083/0.024/0.136 -> 0.083/0.041/0.142 and
+            // tunnel 0.053/0.150/0.279 -> 0.096/0.175/0.293 at 2/3/5 views
+            // (8: the tunnel higher still, the bridge at 5 views lower).
+            lambda_base: 3.0,
             gamma: 0.25,
         }
     }
