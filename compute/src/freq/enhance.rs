@@ -28,7 +28,8 @@ impl Default for EnhanceConfig {
             // The seed gives no value. 3 over 0.8 on the quick table's full
             // method: F1@10cm bridge 0.083/0.024/0.136 -> 0.083/0.041/0.142 and
             // tunnel 0.053/0.150/0.279 -> 0.096/0.175/0.293 at 2/3/5 views
-            // (8: the tunnel higher still, the bridge at 5 views lower).
+            // (8: the tunnel higher still, the bridge at 5 views lower). Not yet
+            // confirmed at full size: the 5-view bridge went 0.158 -> 0.154.
             lambda_base: 3.0,
             gamma: 0.25,
         }
