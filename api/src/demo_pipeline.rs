@@ -63,6 +63,7 @@ fn synth_config(quick: bool) -> SynthConfig {
         width,
         height,
         point_spacing: 0.2,
+        closeup_footprint_mm: None,
     }
 }
 

@@ -74,8 +74,10 @@ fn segment_writes_one_mask_per_image_with_either_backend() {
     let images = dir.path().join("images");
     std::fs::create_dir_all(&images).unwrap();
     let mut img = image::RgbImage::from_pixel(96, 64, image::Rgb([150, 148, 140]));
+    // A crack wanders (a straight line would be a formwork joint).
+    let crack_y = |x: u32| (20.0 + x as f32 / 4.0 + 4.0 * (x as f32 / 9.0).sin()).round() as u32;
     for x in 10..86 {
-        img.put_pixel(x, 20 + x / 4, image::Rgb([60, 60, 58]));
+        img.put_pixel(x, crack_y(x), image::Rgb([60, 60, 58]));
     }
     img.save(images.join("a.png")).unwrap();
     image::RgbImage::from_pixel(96, 64, image::Rgb([150, 148, 140]))
@@ -91,7 +93,7 @@ fn segment_writes_one_mask_per_image_with_either_backend() {
     );
     let a = image::open(masks.join("a.png")).unwrap().to_luma8();
     assert_eq!(
-        a.get_pixel(48, 32)[0],
+        a.get_pixel(48, crack_y(48))[0],
         255,
         "the drawn crack is in the mask"
     );

@@ -143,6 +143,23 @@ pub fn components(on: &[bool], w: usize, h: usize) -> (Vec<u32>, u32) {
     (label, next)
 }
 
+/// Components of `on` with pixels less than `gap` apart joined: a label per
+/// pixel of `on` (0 elsewhere) and the number of groups.
+pub fn grouped_components(on: &[bool], w: usize, h: usize, gap: f32) -> (Vec<u32>, u32) {
+    let reach = 0.5 * gap;
+    let grown: Vec<bool> = distance_sq(on, w, h)
+        .iter()
+        .map(|&d| d <= reach * reach)
+        .collect();
+    let (label, n) = components(&grown, w, h);
+    let label = label
+        .iter()
+        .zip(on)
+        .map(|(&l, &o)| if o { l } else { 0 })
+        .collect();
+    (label, n)
+}
+
 /// The 8 neighbour offsets `(dx, dy)`.
 pub const NEIGHBOURS_8: [(isize, isize); 8] = [
     (-1, -1),
@@ -209,5 +226,8 @@ mod tests {
         assert!(!kept[0]);
         assert_eq!(kept.iter().filter(|&&b| b).count(), 4);
         assert_eq!(components(&on, w, h).1, 2);
+        let (label, n) = grouped_components(&on, w, h, 100.0);
+        assert_eq!(n, 1);
+        assert!(label.iter().zip(&on).all(|(&l, &o)| (l == 1) == o));
     }
 }

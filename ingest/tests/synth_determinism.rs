@@ -18,6 +18,7 @@ fn small_tunnel(seed: u64) -> SynthConfig {
         width: 64,
         height: 48,
         point_spacing: 0.05,
+        closeup_footprint_mm: None,
     }
 }
 
@@ -177,6 +178,13 @@ fn bad_configurations_name_the_field() {
                 ..SynthConfig::default()
             },
             "point_spacing",
+        ),
+        (
+            SynthConfig {
+                closeup_footprint_mm: Some(0.0),
+                ..SynthConfig::default()
+            },
+            "closeup_footprint_mm",
         ),
     ];
     for (config, field) in cases {

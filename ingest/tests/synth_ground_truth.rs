@@ -478,3 +478,58 @@ fn reference_depth_is_the_first_surface_and_differs_only_in_cavities() {
         assert!(moved.iter().all(|&i| now[i] > reference[i]), "month {m}");
     }
 }
+
+#[test]
+fn inspection_closeups_frame_their_defect_at_the_asked_footprint() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("synth_closeup_footprint");
+    let _ = std::fs::remove_dir_all(&dir);
+    let config = SynthConfig {
+        seed: 3,
+        views: 1,
+        // The spall's site, then crack 1's.
+        closeups: 2,
+        epochs: vec![0, 12],
+        width: 64,
+        height: 48,
+        closeup_footprint_mm: Some(2.0),
+        ..SynthConfig::default()
+    };
+    write_scene(&config, &dir, &mut |_| {}).unwrap();
+    let last = dir.join("epoch_12");
+    let set = twinvault_ingest::cameras::read_camera_set(&last).unwrap();
+    let route = &set.frames[0].intrinsics;
+    assert_eq!((route.width, route.height), (64, 48));
+    let closeup = &set.frames[2].intrinsics;
+    // 1 m from the face: 2 mm per pixel is a focal length of 500 pixels.
+    assert!((closeup.fx - 500.0).abs() < 1e-6, "fx {}", closeup.fx);
+    let (w, h) = (closeup.width as usize, closeup.height as usize);
+    let image = image::open(last.join("images/frame_002.png")).unwrap();
+    assert_eq!((image.width() as usize, image.height() as usize), (w, h));
+    let instances = image::open(last.join("gt/instances/frame_002.png"))
+        .unwrap()
+        .into_luma16()
+        .into_raw();
+    // The whole crack is in the frame, clear of its edges, and fills much of it.
+    let crack: Vec<(usize, usize)> = (0..w * h)
+        .filter(|&p| instances[p] == 1)
+        .map(|p| (p % w, p / w))
+        .collect();
+    assert!(!crack.is_empty(), "crack 1 is not in its close-up");
+    let (x0, x1) = (
+        crack.iter().map(|c| c.0).min().unwrap(),
+        crack.iter().map(|c| c.0).max().unwrap(),
+    );
+    let (y0, y1) = (
+        crack.iter().map(|c| c.1).min().unwrap(),
+        crack.iter().map(|c| c.1).max().unwrap(),
+    );
+    assert!(
+        x0 > 0 && y0 > 0 && x1 + 1 < w && y1 + 1 < h,
+        "cut by the frame"
+    );
+    assert!(
+        (x1 - x0).max(y1 - y0) * 2 > h,
+        "a {}-pixel crack in a {w}×{h} frame",
+        (x1 - x0).max(y1 - y0)
+    );
+}

@@ -9,13 +9,14 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::Context;
+use rayon::prelude::*;
 use serde_json::{Value, json};
 use twinvault_diagnose::DefectClass;
 use twinvault_diagnose::quantify::{Frame, NamedBox, PinholeCamera, WorldMap};
 use twinvault_diagnose::segment::{Backend, Segmenter, segmenter};
 use twinvault_diagnose::synthetic::{
-    ScoredEpoch, TruthDefect, TruthFrame, detect_segmented, detect_truth, measurement_errors,
-    track_score,
+    ScoredEpoch, TruthDefect, TruthFrame, best_views, detect_segmented, detect_truth,
+    measurement_errors, track_score,
 };
 use twinvault_ingest::synth::{DefectsFile, Scene, SynthConfig, epoch_dir_name, write_scene};
 
@@ -26,6 +27,8 @@ const GOAL_DEPTH_MM: f64 = 5.0;
 const MONTHS: [u32; 4] = [0, 3, 6, 12];
 /// Route views per epoch; the close-ups (one per defect site) follow them.
 const VIEWS: usize = 5;
+/// The close-ups' pixel footprint on the surface, mm.
+const CLOSEUP_FOOTPRINT_MM: f64 = 0.4;
 
 /// One frame with what it is scored against.
 struct SceneFrame {
@@ -89,22 +92,25 @@ fn score(
 ) -> anyhow::Result<Vec<ScoredEpoch>> {
     let mut out = Vec::with_capacity(scene.len());
     for e in scene {
-        let mut detections = Vec::new();
-        for f in &e.frames {
-            let tf = TruthFrame {
-                frame: Frame {
-                    camera: &f.camera,
-                    map: &f.map,
-                    image: Some(&f.image),
-                },
-                instances: &f.instances,
-                closeup: f.closeup,
-            };
-            detections.extend(match seg {
-                None => detect_truth(tf, &e.truth, boxes),
-                Some(s) => detect_segmented(tf, &e.truth, &s.segment_classes(&f.image)?, boxes),
-            });
-        }
+        // Frames in parallel (each segmenter is single-threaded), in frame order.
+        let per_frame = (e.frames.par_iter())
+            .map(|f| {
+                let tf = TruthFrame {
+                    frame: Frame {
+                        camera: &f.camera,
+                        map: &f.map,
+                        image: Some(&f.image),
+                    },
+                    instances: &f.instances,
+                    closeup: f.closeup,
+                };
+                Ok(match seg {
+                    None => detect_truth(tf, &e.truth, boxes),
+                    Some(s) => detect_segmented(tf, &e.truth, &s.segment_classes(&f.image)?, boxes),
+                })
+            })
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        let detections = per_frame.into_iter().flatten().collect();
         let truth = match seg {
             None => e.truth.clone(),
             Some(_) => e
@@ -127,7 +133,35 @@ fn score(
 fn source_keys(epochs: &[ScoredEpoch], seconds: f64) -> Value {
     let e = measurement_errors(epochs);
     let t = track_score(epochs);
+    // Detections on a component that lie on no defect, by the kind of frame.
+    let false_on = |closeup: bool| {
+        (epochs.iter().flat_map(|ep| &ep.detections))
+            .filter(|d| {
+                d.truth_id == 0 && d.closeup == closeup && d.measurement.component.is_some()
+            })
+            .count()
+    };
+    let best: Vec<Value> = (epochs.iter())
+        .flat_map(|ep| {
+            best_views(ep)
+                .into_iter()
+                .map(move |(t, d)| (ep.months, t, d))
+        })
+        .map(|(months, t, d)| {
+            let m = d.map(|d| &d.measurement);
+            json!({
+                "months": months, "id": t.id, "class": t.class,
+                "length_mm": m.map(|m| m.length_mm), "truth_length_mm": t.length_mm,
+                "max_width_mm": m.map(|m| m.max_width_mm), "truth_max_width_mm": t.max_width_mm,
+                "depth_mm": m.map(|m| m.depth_mm), "truth_depth_mm": t.depth_mm,
+                "closeup": d.map(|d| d.closeup),
+            })
+        })
+        .collect();
     json!({
+        "false_detections_route": false_on(false),
+        "false_detections_closeup": false_on(true),
+        "best_views": best,
         "crack_length_error_pct_max": e.crack_length_error_pct_max,
         "crack_width_error_mm_max_closeups": e.crack_width_error_mm_max_closeups,
         "crack_width_error_mm_max": e.crack_width_error_mm_max,
@@ -165,6 +199,8 @@ pub fn add_keys(report: &mut Value) -> anyhow::Result<()> {
         epochs: MONTHS.to_vec(),
         width: 320,
         height: 240,
+        // Inspection close-ups: a 0.2 mm crack tip covers a tenth of a pixel.
+        closeup_footprint_mm: Some(CLOSEUP_FOOTPRINT_MM),
         ..SynthConfig::default()
     };
     write_scene(&config, tmp.path(), &mut |_| {})?;

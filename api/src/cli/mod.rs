@@ -180,6 +180,11 @@ pub struct SynthArgs {
     pub width: u32,
     #[arg(long, default_value_t = 240)]
     pub height: u32,
+    /// Close-ups frame their defect whole at this pixel footprint (mm on the
+    /// surface), their size following the defect's; left out, they use the
+    /// route camera.
+    #[arg(long)]
+    pub closeup_footprint_mm: Option<f64>,
     #[arg(long)]
     pub out: PathBuf,
 }

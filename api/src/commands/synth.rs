@@ -21,6 +21,7 @@ pub(crate) fn run(args: &SynthArgs, out: Output) -> anyhow::Result<()> {
         epochs: args.epochs.clone(),
         width: args.width,
         height: args.height,
+        closeup_footprint_mm: args.closeup_footprint_mm,
         ..SynthConfig::default()
     };
     let bar = progress_bar(0, "rendering");

@@ -10,6 +10,7 @@ pub mod photometric;
 pub mod skeleton;
 mod spall;
 pub mod width_profile;
+mod window;
 
 use serde::Serialize;
 
@@ -17,9 +18,10 @@ pub use camera::{PinholeCamera, V3, WorldMap};
 pub use crack::{LineGeometry, measure_line};
 pub use photometric::{GAP_REFLECTANCE, PhotometricWidth, photometric_width};
 pub use spall::{RING_INNER, RING_OUTER, SpallGeometry, measure_spall};
+pub use window::Window;
 
 use crate::DefectClass;
-use crate::raster::{Mask, components, to_bool};
+use crate::raster::{Mask, components, grouped_components, to_bool};
 
 /// A named axis-aligned box: a component's extent in world coordinates.
 #[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
@@ -118,6 +120,7 @@ pub struct Frame<'a> {
 /// Measures every instance of `instances` (one id per pixel, 0 = none, rows
 /// first) whose class `class_of` knows. A spall's region includes the pixels of
 /// instances `part_of` assigns to it (its exposed bars), for area and extent.
+/// Each is measured in a [`Window`] around it, with the whole frame's figures.
 pub fn quantify_instances<C: ComponentLookup + ?Sized>(
     instances: &[u32],
     class_of: &dyn Fn(u32) -> Option<DefectClass>,
@@ -125,31 +128,83 @@ pub fn quantify_instances<C: ComponentLookup + ?Sized>(
     frame: Frame<'_>,
     components: &C,
 ) -> Vec<DefectMeasurement> {
-    let mut ids: Vec<u32> = instances.iter().copied().filter(|&i| i != 0).collect();
-    ids.sort_unstable();
-    ids.dedup();
-    let defects: Vec<bool> = instances.iter().map(|&i| i != 0).collect();
-    ids.iter()
+    let (w, h) = (frame.map.width, frame.map.height);
+    let boxes = instance_boxes(instances, w);
+    boxes
+        .keys()
         .filter_map(|&id| {
             let class = class_of(id)?;
-            let region: Vec<bool> = instances
-                .iter()
-                .map(|&i| i == id || (class == DefectClass::Spalling && part_of(i) == Some(id)))
+            let members: Vec<u32> = (boxes.keys().copied())
+                .filter(|&i| i == id || (class == DefectClass::Spalling && part_of(i) == Some(id)))
                 .collect();
-            measure_region(id, class, &region, &defects, frame, components)
+            let bbox = (members.iter().map(|i| boxes[i])).reduce(|a, b| {
+                [
+                    a[0].min(b[0]),
+                    a[1].min(b[1]),
+                    a[2].max(b[2]),
+                    a[3].max(b[3]),
+                ]
+            })?;
+            let win = Window::around(bbox, w, h);
+            let ids = win.crop(instances, w);
+            let region: Vec<bool> = ids.iter().map(|i| members.contains(i)).collect();
+            let defects: Vec<bool> = ids.iter().map(|&i| i != 0).collect();
+            let (camera, map) = (win.camera(frame.camera), win.map(frame.map));
+            // A wrongly sized image gives no photometry, cropped or not.
+            let image = (frame.image)
+                .filter(|im| (im.width() as usize, im.height() as usize) == (w, h))
+                .map(|im| win.image(im));
+            let inside = Frame {
+                camera: &camera,
+                map: &map,
+                image: image.as_ref(),
+            };
+            let mut m = measure_region(id, class, &region, &defects, inside, components)?;
+            let b = m.pixel_box;
+            m.pixel_box = [b[0] + win.x0, b[1] + win.y0, b[2] + win.x0, b[3] + win.y0];
+            m.touches_border = touches_border(m.pixel_box, w, h);
+            Some(m)
         })
         .collect()
 }
 
-/// Measures each 8-connected component of `mask` as one instance of `class`.
+/// Each instance's pixel box (x0, y0, x1, y1, exclusive), by id.
+fn instance_boxes(instances: &[u32], width: usize) -> std::collections::BTreeMap<u32, [usize; 4]> {
+    let mut boxes = std::collections::BTreeMap::new();
+    for (p, &i) in instances.iter().enumerate().filter(|(_, i)| **i != 0) {
+        let (x, y) = (p % width, p / width);
+        let b = boxes.entry(i).or_insert([x, y, x + 1, y + 1]);
+        *b = [b[0].min(x), b[1].min(y), b[2].max(x + 1), b[3].max(y + 1)];
+    }
+    boxes
+}
+
+fn touches_border(pixel_box: [usize; 4], width: usize, height: usize) -> bool {
+    pixel_box[0] == 0 || pixel_box[1] == 0 || pixel_box[2] == width || pixel_box[3] == height
+}
+
+/// Crack fragments closer than this (pixels) are one crack: a crack that
+/// crosses a formwork joint (5 mm, 12 pixels at 0.4 mm per pixel) loses its
+/// pixels inside the joint's own dark line.
+pub const CRACK_GAP_PX: f32 = 16.0;
+
+/// The instances of a mask of `class`, rows first: each 8-connected component
+/// one, except that crack fragments within [`CRACK_GAP_PX`] are one.
+pub fn mask_instances(on: &[bool], class: DefectClass, w: usize, h: usize) -> Vec<u32> {
+    match class {
+        DefectClass::Crack => grouped_components(on, w, h, CRACK_GAP_PX).0,
+        _ => components(on, w, h).0,
+    }
+}
+
+/// Measures each instance of `mask` ([`mask_instances`]) as one of `class`.
 pub fn quantify_mask<C: ComponentLookup + ?Sized>(
     mask: &Mask,
     class: DefectClass,
     frame: Frame<'_>,
     components_of: &C,
 ) -> Vec<DefectMeasurement> {
-    let on = to_bool(mask);
-    let (label, _) = components(&on, frame.map.width, frame.map.height);
+    let label = mask_instances(&to_bool(mask), class, frame.map.width, frame.map.height);
     quantify_instances(&label, &|_| Some(class), &|_| None, frame, components_of)
 }
 
@@ -192,8 +247,7 @@ pub fn measure_region<C: ComponentLookup + ?Sized>(
             pixel_box[3].max(y + 1),
         ];
     }
-    let touches_border =
-        pixel_box[0] == 0 || pixel_box[1] == 0 || pixel_box[2] == w || pixel_box[3] == h;
+    let touches_border = touches_border(pixel_box, w, h);
     let mut m = DefectMeasurement {
         instance,
         class,

@@ -20,7 +20,7 @@ use crate::raster::gaussian;
 /// in its own shadow (an assumption; the synthetic scenes use about 0.09).
 pub const GAP_REFLECTANCE: f64 = 0.1;
 /// Scale (pixels) of the surface estimate around the crack.
-const SURROUND_SIGMA: f32 = 3.0;
+pub(super) const SURROUND_SIGMA: f32 = 3.0;
 /// Branches of the centre line shorter than this (pixels) give no maximum.
 const MIN_BRANCH_PX: usize = 8;
 /// Scale of the width profile, as a fraction of its branch's length: at a

@@ -1,6 +1,8 @@
 //! The dependency-free backend. Cracks: a multi-scale ridge filter on the
 //! luminance divided by its local mean, hysteresis thresholding and removal of
-//! small components. Spalls: texture and colour cues (see [`super::spall`]).
+//! small components, of vegetation and of straight features (formwork joints,
+//! drip grooves, element edges: no crack stays within a pixel of one straight
+//! line for long). Spalls: texture and colour cues (see [`super::spall`]).
 
 use image::RgbImage;
 
@@ -32,6 +34,13 @@ pub struct CrackParams {
     pub min_pixels: usize,
     /// Components whose longest bounding-box side is shorter than this are not lines.
     pub min_extent: usize,
+    /// A component this long (pixels along its main axis) or longer whose
+    /// pixels lie within `straight_rms` (RMS, pixels) of one line is a
+    /// straight feature, not a crack (a 4-pixel band has an RMS of 1.15).
+    pub straight_extent: f32,
+    pub straight_rms: f32,
+    /// Green over red and over blue (smoothed) by this factor is vegetation.
+    pub green_ratio: f32,
 }
 
 impl Default for CrackParams {
@@ -41,12 +50,15 @@ impl Default for CrackParams {
             beta: 0.5,
             background_sigma: 12.0,
             high: 0.02,
-            low: 0.01,
+            low: 0.006,
             noise_quantile: 0.9,
             high_over_noise: 2.0,
             low_over_noise: 1.0,
             min_pixels: 40,
             min_extent: 20,
+            straight_extent: 60.0,
+            straight_rms: 1.2,
+            green_ratio: 1.08,
         }
     }
 }
@@ -73,8 +85,11 @@ impl ClassicalSegmenter {
             p.low.max(p.low_over_noise * noise),
         );
         let on = hysteresis(&resp, w, h, high, low);
+        let green = vegetation(image, p.green_ratio);
+        let on: Vec<bool> = on.iter().zip(&green).map(|(&o, &g)| o && !g).collect();
         let on = remove_small(&on, w, h, p.min_pixels);
-        keep_extended(&on, w, h, p.min_extent)
+        let on = keep_extended(&on, w, h, p.min_extent);
+        drop_straight(&on, w, h, p.straight_extent, p.straight_rms)
     }
 }
 
@@ -135,6 +150,55 @@ fn keep_extended(on: &[bool], w: usize, h: usize, min_extent: usize) -> Vec<bool
     label.iter().map(|&l| l != 0 && long[l as usize]).collect()
 }
 
+/// Pixels whose surroundings are green: grass and moss, whose blades and
+/// shadows are dark thin lines too.
+fn vegetation(image: &RgbImage, ratio: f32) -> Vec<bool> {
+    let (w, h) = (image.width() as usize, image.height() as usize);
+    let channel = |c: usize| -> Vec<f32> {
+        let v: Vec<f32> = image.pixels().map(|p| f32::from(p[c])).collect();
+        crate::raster::gaussian(&v, w, h, 4.0)
+    };
+    let (r, g, b) = (channel(0), channel(1), channel(2));
+    (0..w * h)
+        .map(|i| g[i] > ratio * r[i] && g[i] > ratio * b[i])
+        .collect()
+}
+
+/// `on` without its straight features: components at least `extent` pixels
+/// long along their main axis whose pixels lie within `rms` of that axis.
+fn drop_straight(on: &[bool], w: usize, h: usize, extent: f32, rms: f32) -> Vec<bool> {
+    let (label, n) = components(on, w, h);
+    // Per component: count, sums of x, y, x², y², xy (pixel moments).
+    let mut m = vec![[0.0f64; 6]; n as usize + 1];
+    for (p, &l) in label.iter().enumerate().filter(|(_, l)| **l != 0) {
+        let (x, y) = ((p % w) as f64, (p / w) as f64);
+        let s = &mut m[l as usize];
+        for (k, v) in [1.0, x, y, x * x, y * y, x * y].into_iter().enumerate() {
+            s[k] += v;
+        }
+    }
+    let straight: Vec<bool> = m
+        .iter()
+        .map(|s| {
+            let c = s[0].max(1.0);
+            let (mx, my) = (s[1] / c, s[2] / c);
+            let (sxx, syy, sxy) = (s[3] / c - mx * mx, s[4] / c - my * my, s[5] / c - mx * my);
+            // Variances along and across the main axis (the covariance's eigenvalues).
+            let (half, d) = (
+                0.5 * (sxx + syy),
+                (0.25 * (sxx - syy).powi(2) + sxy * sxy).sqrt(),
+            );
+            let (along, across) = (half + d, (half - d).max(0.0));
+            // A uniform segment of length L has variance L²/12 along it.
+            (12.0 * along).sqrt() >= f64::from(extent) && across.sqrt() <= f64::from(rms)
+        })
+        .collect();
+    label
+        .iter()
+        .map(|&l| l != 0 && !straight[l as usize])
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -150,17 +214,49 @@ mod tests {
     fn a_drawn_crack_is_found_and_flat_concrete_is_not() {
         let (w, h) = (96u32, 64u32);
         let mut img = RgbImage::from_pixel(w, h, image::Rgb([150, 148, 140]));
+        // A crack wanders: a few pixels off any straight line.
         for x in 10..86 {
-            let y = 20 + x / 4;
-            img.put_pixel(x, y, image::Rgb([60, 60, 58]));
+            let y = 20.0 + x as f32 / 4.0 + 4.0 * (x as f32 / 9.0).sin();
+            img.put_pixel(x, y.round() as u32, image::Rgb([60, 60, 58]));
         }
         let seg = ClassicalSegmenter {
             cracks_only: true,
             ..Default::default()
         };
         let m = seg.segment(&img).unwrap();
-        assert!(m.get_pixel(48, 32)[0] == 255, "crack pixel missed");
+        let y48 = (20.0 + 12.0 + 4.0 * (48.0f32 / 9.0).sin()).round() as u32;
+        assert!(m.get_pixel(48, y48)[0] == 255, "crack pixel missed");
         let flat = RgbImage::from_pixel(w, h, image::Rgb([150, 148, 140]));
         assert!(seg.segment(&flat).unwrap().pixels().all(|p| p[0] == 0));
+    }
+
+    #[test]
+    fn a_formwork_joint_and_grass_are_not_cracks() {
+        let (w, h) = (96u32, 120u32);
+        let mut img = RgbImage::from_pixel(w, h, image::Rgb([150, 148, 140]));
+        // A joint: one straight dark line across the whole face.
+        for y in 0..100 {
+            img.put_pixel(40, y, image::Rgb([90, 90, 88]));
+        }
+        // Grass: green, with dark blades.
+        for y in 100..h {
+            for x in 0..w {
+                let blade = (x % 7 == 0) as u8 * 40;
+                img.put_pixel(x, y, image::Rgb([90 - blade, 140 - blade, 70 - blade / 2]));
+            }
+        }
+        let seg = ClassicalSegmenter {
+            cracks_only: true,
+            ..Default::default()
+        };
+        let m = seg.segment(&img).unwrap();
+        let marked = |x0: u32, x1: u32, y0: u32, y1: u32| {
+            (y0..y1)
+                .flat_map(|y| (x0..x1).map(move |x| (x, y)))
+                .filter(|&(x, y)| m.get_pixel(x, y)[0] == 255)
+                .count()
+        };
+        assert_eq!(marked(0, w, 0, 96), 0, "the joint was marked");
+        assert_eq!(marked(0, w, 96, h), 0, "the grass was marked");
     }
 }

@@ -31,12 +31,29 @@ fn eigen2(a: f32, b: f32, c: f32) -> (f32, f32) {
     }
 }
 
+/// How much brighter than a line's centre its dimmer side must be, as a share
+/// of its brighter side: a line is darker than both sides, while the dark side
+/// of a step (an element's edge, a shadow's border) curves like one.
+const SIDE_BALANCE: f32 = 0.3;
+
 /// Ridge response at one scale: positive where the image has a dark line about
 /// `2σ` wide (the across-line curvature λ₂ is large and positive, the along-line
-/// λ₁ small), scaled by σ² so that scales compare.
+/// λ₁ small) that is darker than both of its sides, scaled by σ² so that scales
+/// compare.
 pub fn ridge_at_scale(lum: &[f32], w: usize, h: usize, sigma: f32, beta: f32) -> Vec<f32> {
     let s = gaussian(lum, w, h, sigma);
     let at = |x: usize, y: usize| s[y * w + x];
+    // The smoothed luminance `reach` pixels either side of (x, y) along (nx, ny).
+    let reach = (2.0 * sigma).max(2.0);
+    let side = |x: usize, y: usize, nx: f32, ny: f32, sign: f32| {
+        let px = (x as f32 + sign * reach * nx)
+            .round()
+            .clamp(0.0, (w - 1) as f32);
+        let py = (y as f32 + sign * reach * ny)
+            .round()
+            .clamp(0.0, (h - 1) as f32);
+        at(px as usize, py as usize)
+    };
     let mut out = vec![0.0; w * h];
     for y in 1..h.saturating_sub(1) {
         for x in 1..w.saturating_sub(1) {
@@ -48,6 +65,20 @@ pub fn ridge_at_scale(lum: &[f32], w: usize, h: usize, sigma: f32, beta: f32) ->
             let (l1, l2) = eigen2(hxx, hxy, hyy);
             if l2 <= 0.0 {
                 continue;
+            }
+            // Across the line: the eigenvector of λ₂.
+            let (nx, ny) = if (l2 - hxx).abs() >= (l2 - hyy).abs() {
+                (hxy, l2 - hxx)
+            } else {
+                (l2 - hyy, hxy)
+            };
+            let norm = nx.hypot(ny);
+            if norm > 0.0 {
+                let (nx, ny) = (nx / norm, ny / norm);
+                let (a, b) = (side(x, y, nx, ny, 1.0) - c, side(x, y, nx, ny, -1.0) - c);
+                if a.min(b) < SIDE_BALANCE * a.max(b) {
+                    continue;
+                }
             }
             let rb = l1 / l2;
             out[y * w + x] = sigma * sigma * l2 * (-(rb * rb) / (2.0 * beta * beta)).exp();
@@ -85,5 +116,16 @@ mod tests {
         let (on, off) = (rd[15 * w + 20], rd[15 * w + 5]);
         assert!(on > 0.05 && off < 1e-4, "on {on}, off {off}");
         assert!(rb[15 * w + 20] < 1e-4);
+    }
+
+    #[test]
+    fn the_dark_side_of_a_step_is_not_a_line() {
+        let (w, h) = (40, 30);
+        let step: Vec<f32> = (0..w * h)
+            .map(|p| if p % w < 20 { 0.5 } else { 1.0 })
+            .collect();
+        let r = ridge(&step, w, h, &[1.0, 2.0], 0.5);
+        let most = r.iter().copied().fold(0.0f32, f32::max);
+        assert!(most < 1e-4, "a step responds {most}");
     }
 }

@@ -1,10 +1,13 @@
 //! Spall cues for the classical backend. A spall exposes broken concrete (and
 //! sometimes rusty bars): rougher than the formed face around it, a different
 //! colour (warmer) and lighter or darker (fresh fracture, its own shadow). A
-//! pixel is a spall candidate where at least two of the three cues (texture
-//! over the image's typical texture, warmth and luminance departing from the
-//! image's typical values) hold and it is not vegetation (green over red); the
-//! candidates are closed into blobs, and blobs that are small or line-like are dropped.
+//! pixel is a spall candidate where its texture over the image's typical
+//! texture and its warmth or luminance departing from the image's typical
+//! values hold. The cues are also read on a coarser copy of a large image,
+//! where in a close-up the fracture's roughness shows (there texture alone
+//! suffices when it is several times the typical, vegetation aside). The
+//! candidates are closed into blobs, and blobs that are small or line-like are
+//! dropped.
 
 use image::RgbImage;
 
@@ -27,6 +30,12 @@ pub struct SpallParams {
     pub min_fraction: f32,
     /// Smallest fill of a blob's bounding box (cracks fill very little of theirs).
     pub min_fill: f32,
+    /// Roughness over the image's typical at which texture alone marks a
+    /// candidate (broken concrete the colour of the face around it).
+    pub rough_alone: f32,
+    /// Coarser scales the cues are also read at (downsampling factors): in a
+    /// close-up a fracture is rough at a scale of tens of pixels, not of a few.
+    pub coarse_factors: Vec<usize>,
 }
 
 impl Default for SpallParams {
@@ -39,6 +48,8 @@ impl Default for SpallParams {
             close_radius: 3.0,
             min_fraction: 0.003,
             min_fill: 0.3,
+            rough_alone: 4.0,
+            coarse_factors: vec![4],
         }
     }
 }
@@ -57,8 +68,38 @@ fn dilate(on: &[bool], w: usize, h: usize, r: f32) -> Vec<bool> {
     distance_sq(on, w, h).iter().map(|&d| d <= r * r).collect()
 }
 
+/// Smallest coarse image the cues are read on: below it a spall is a few pixels.
+const MIN_COARSE_SIDE: u32 = 160;
+
 /// The spall mask of `image`, booleans rows first.
 pub fn spalls(image: &RgbImage, p: &SpallParams) -> Vec<bool> {
+    let (w, h) = (image.width() as usize, image.height() as usize);
+    let mut cand = closing(&candidates(image, p, false), w, h, p.close_radius);
+    for &k in p.coarse_factors.iter().filter(|&&k| k > 1) {
+        let (cw, ch) = (image.width() / k as u32, image.height() / k as u32);
+        if cw.min(ch) < MIN_COARSE_SIDE {
+            continue;
+        }
+        let coarse = image::imageops::resize(image, cw, ch, image::imageops::FilterType::Triangle);
+        let (cw, ch) = (cw as usize, ch as usize);
+        let on = closing(&candidates(&coarse, p, true), cw, ch, p.close_radius);
+        for (i, c) in cand.iter_mut().enumerate() {
+            let (x, y) = ((i % w) / k, (i / w) / k);
+            *c |= x < cw && y < ch && on[y * cw + x];
+        }
+    }
+    keep_blobs(&cand, w, h, p)
+}
+
+/// Grow by `r`, then shrink by `r` (grow the complement): joins candidates.
+fn closing(on: &[bool], w: usize, h: usize, r: f32) -> Vec<bool> {
+    let outside: Vec<bool> = dilate(on, w, h, r).iter().map(|&g| !g).collect();
+    dilate(&outside, w, h, r).iter().map(|&o| !o).collect()
+}
+
+/// Pixels where the cues hold: rough and off in colour or brightness, or (at
+/// a coarse scale, `coarse`) very rough and not vegetation.
+fn candidates(image: &RgbImage, p: &SpallParams, coarse: bool) -> Vec<bool> {
     let (w, h) = (image.width() as usize, image.height() as usize);
     let px: Vec<[f32; 3]> = image
         .pixels()
@@ -81,22 +122,15 @@ pub fn spalls(image: &RgbImage, p: &SpallParams) -> Vec<bool> {
         .map(|(a, b)| (b - a * a).max(0.0).sqrt())
         .collect();
     let (std0, lum0, warm0) = (median(&std).max(1e-3), median(&m).max(1e-3), median(&warm));
-    let cand: Vec<bool> = (0..w * h)
+    (0..w * h)
         .map(|i| {
-            let rough = std[i] / std0 > p.texture_ratio;
+            let rough = std[i] / std0;
             let colour =
                 (warm[i] - warm0).abs() > p.warmth || (m[i] / lum0 - 1.0).abs() > p.luminance;
-            rough && colour
+            let green = px[i][1] > 1.05 * px[i][0] && px[i][1] > 1.05 * px[i][2];
+            (rough > p.texture_ratio && colour) || (coarse && rough > p.rough_alone && !green)
         })
-        .collect();
-    // Closing: grow by r, then shrink by r (grow the complement).
-    let grown = dilate(&cand, w, h, p.close_radius);
-    let outside: Vec<bool> = grown.iter().map(|&g| !g).collect();
-    let closed: Vec<bool> = dilate(&outside, w, h, p.close_radius)
-        .iter()
-        .map(|&o| !o)
-        .collect();
-    keep_blobs(&closed, w, h, p)
+        .collect()
 }
 
 /// Keeps the components that are large enough and fill enough of their box.

@@ -7,9 +7,13 @@
 pub mod errors;
 pub mod tracks;
 
+use std::collections::BTreeMap;
+
 use crate::DefectClass;
-use crate::quantify::{ComponentLookup, DefectMeasurement, Frame, quantify_instances};
-use crate::raster::{components, to_bool};
+use crate::quantify::{
+    ComponentLookup, DefectMeasurement, Frame, mask_instances, quantify_instances,
+};
+use crate::raster::to_bool;
 use crate::segment::ClassMasks;
 
 pub use errors::{MeasurementErrors, best_views, measurement_errors};
@@ -110,8 +114,8 @@ fn parent_spall(truth: &[TruthDefect], id: u32) -> Option<u32> {
         .map(|s| u32::from(s.id))
 }
 
-/// A segmenter's masks measured (each 8-connected component one defect of its
-/// mask's class), each tied to the instance most of its pixels lie on. The
+/// A segmenter's masks measured (each instance of `mask_instances` one defect
+/// of its mask's class), each tied to the instance most of its pixels lie on. The
 /// segmenters have no bar class: a bar's pixels count as its spall's.
 pub fn detect_segmented<C: ComponentLookup + ?Sized>(
     f: TruthFrame<'_>,
@@ -130,10 +134,11 @@ pub fn detect_segmented<C: ComponentLookup + ?Sized>(
         (&masks.crack, DefectClass::Crack),
         (&masks.spalling, DefectClass::Spalling),
     ] {
-        let (label, _) = components(&to_bool(mask), w, h);
+        let label = mask_instances(&to_bool(mask), class, w, h);
+        let owners = majority_instances(&label, &instances);
         for m in quantify_instances(&label, &|_| Some(class), &|_| None, f.frame, components_of) {
             out.push(Detection {
-                truth_id: majority_instance(&label, m.instance, &instances),
+                truth_id: owners.get(&m.instance).copied().unwrap_or(0),
                 closeup: f.closeup,
                 measurement: m,
             });
@@ -142,20 +147,26 @@ pub fn detect_segmented<C: ComponentLookup + ?Sized>(
     out
 }
 
-/// The instance most pixels of `label` lie on, background aside: a segmented
-/// crack is wider than its true trace, so most of its pixels lie beside it.
-/// 0 when the component touches no instance (a false detection).
-fn majority_instance(labels: &[u32], label: u32, instances: &[u32]) -> u16 {
-    let mut counts = std::collections::BTreeMap::<u32, usize>::new();
+/// Per label, the instance most of its pixels lie on, background aside: a
+/// segmented crack is wider than its true trace, so most of its pixels lie
+/// beside it. A label that touches no instance (a false detection) is absent.
+fn majority_instances(labels: &[u32], instances: &[u32]) -> BTreeMap<u32, u16> {
+    let mut counts = BTreeMap::<(u32, u32), usize>::new();
     for (&l, &i) in labels.iter().zip(instances) {
-        if l == label && i != 0 {
-            *counts.entry(i).or_default() += 1;
+        if l != 0 && i != 0 {
+            *counts.entry((l, i)).or_default() += 1;
         }
     }
-    let best = counts
-        .into_iter()
-        .max_by_key(|&(i, n)| (n, std::cmp::Reverse(i)));
-    best.map_or(0, |(i, _)| u16::try_from(i).unwrap_or(0))
+    let mut best = BTreeMap::<u32, (usize, std::cmp::Reverse<u32>)>::new();
+    for ((l, i), n) in counts {
+        let rank = (n, std::cmp::Reverse(i));
+        if best.get(&l).is_none_or(|b| rank > *b) {
+            best.insert(l, rank);
+        }
+    }
+    (best.into_iter())
+        .map(|(l, (_, i))| (l, u16::try_from(i.0).unwrap_or(0)))
+        .collect()
 }
 
 #[cfg(test)]
@@ -166,10 +177,11 @@ mod tests {
     fn a_component_takes_the_instance_under_most_of_its_pixels() {
         let labels = [1, 1, 1, 0, 2, 2, 2, 3];
         let instances = [0, 0, 7, 7, 5, 4, 0, 0];
+        let owners = majority_instances(&labels, &instances);
         // Mostly background, but the one instance it touches is 7.
-        assert_eq!(majority_instance(&labels, 1, &instances), 7);
+        assert_eq!(owners.get(&1), Some(&7));
         // A tie goes to the lower id.
-        assert_eq!(majority_instance(&labels, 2, &instances), 4);
-        assert_eq!(majority_instance(&labels, 3, &instances), 0);
+        assert_eq!(owners.get(&2), Some(&4));
+        assert_eq!(owners.get(&3), None);
     }
 }

@@ -117,6 +117,29 @@ pub struct Site {
     pub normal: V3,
     pub tangent: V3,
     pub distance: f64,
+    /// How far the defect reaches from `point` at the last epoch, metres.
+    pub radius: f64,
+}
+
+/// The camera of a close-up that frames `site` whole (its reach plus a margin
+/// across the image's short side) at `footprint` metres per pixel on the
+/// surface: an inspection camera whose pixel count follows the defect's size
+/// (at most 8192 × 6144 pixels: past that the frame covers less than the site).
+pub fn closeup_intrinsics(site: &Site, footprint: f64) -> Intrinsics {
+    // 15 % and 3 cm of margin: the pose jitter and the oblique offset move the frame.
+    let span = 2.0 * (site.radius * 1.15 + 0.03);
+    let even = |px: f64| (px / 2.0).ceil() as u32 * 2;
+    let h = even(span / footprint).clamp(8, 6144);
+    let w = even(f64::from(h) * 4.0 / 3.0).clamp(8, 8192);
+    let f = site.distance / footprint;
+    Intrinsics {
+        fx: f,
+        fy: f,
+        cx: f64::from(w) / 2.0,
+        cy: f64::from(h) / 2.0,
+        w,
+        h,
+    }
 }
 
 /// `n` close-ups spread over `sites` in order (site `j % len`, the `j / len`-th

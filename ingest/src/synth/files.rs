@@ -73,17 +73,40 @@ pub fn write_frame(dir: &Path, name: &str, f: &Frame, w: u32, h: u32) -> Result<
 struct FrameJson<'a> {
     file_path: &'a str,
     transform_matrix: Matrix4,
+    /// A frame whose camera is not the shared one (a close-up) carries its own.
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    camera: Option<FrameCamera>,
 }
 
+/// Pinhole intrinsics as nerfstudio names them.
 #[derive(Serialize)]
-struct TransformsJson<'a> {
-    camera_model: &'static str,
+struct FrameCamera {
     fl_x: f64,
     fl_y: f64,
     cx: f64,
     cy: f64,
     w: u32,
     h: u32,
+}
+
+impl From<&Intrinsics> for FrameCamera {
+    fn from(k: &Intrinsics) -> Self {
+        Self {
+            fl_x: k.fx,
+            fl_y: k.fy,
+            cx: k.cx,
+            cy: k.cy,
+            w: k.w,
+            h: k.h,
+        }
+    }
+}
+
+#[derive(Serialize)]
+struct TransformsJson<'a> {
+    camera_model: &'static str,
+    #[serde(flatten)]
+    camera: FrameCamera,
     k1: f64,
     k2: f64,
     p1: f64,
@@ -92,29 +115,27 @@ struct TransformsJson<'a> {
 }
 
 /// `transforms.json` for `cameras` (OpenCV poses, converted to OpenGL here),
-/// frame `i` named `file_paths[i]`.
+/// frame `i` named `file_paths[i]` and taken with `intrs[i]`: the first is the
+/// shared camera, and a frame whose camera differs names its own.
 pub fn write_transforms(
     path: &Path,
-    k: &Intrinsics,
+    intrs: &[Intrinsics],
     cameras: &[Camera],
     file_paths: &[String],
 ) -> Result<u64> {
-    let frames = cameras
-        .iter()
-        .zip(file_paths)
-        .map(|(c, f)| FrameJson {
+    let Some(&k) = intrs.first() else {
+        return Err(IngestError::invalid(path, "frames", "there are none"));
+    };
+    let frames = (cameras.iter().zip(file_paths).zip(intrs))
+        .map(|((c, f), own)| FrameJson {
             file_path: f,
             transform_matrix: opencv_to_opengl(&c.c2w()),
+            camera: (*own != k).then(|| FrameCamera::from(own)),
         })
         .collect();
     let t = TransformsJson {
         camera_model: "OPENCV",
-        fl_x: k.fx,
-        fl_y: k.fy,
-        cx: k.cx,
-        cy: k.cy,
-        w: k.w,
-        h: k.h,
+        camera: FrameCamera::from(&k),
         k1: 0.0,
         k2: 0.0,
         p1: 0.0,

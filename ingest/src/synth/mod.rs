@@ -130,6 +130,11 @@ pub struct SynthConfig {
     pub epochs: Vec<u32>,
     pub width: u32,
     pub height: u32,
+    /// The close-ups' pixel footprint on the defect's surface, millimetres.
+    /// Unset (the default): close-ups use the route camera. Set: each close-up
+    /// frames its defect whole at this footprint, so its pixel count follows
+    /// the defect's size (a 0.8 m crack at 0.4 mm is about 2 700 × 2 000).
+    pub closeup_footprint_mm: Option<f64>,
     /// Lattice spacing of the ground-truth surface points, metres (default 0.025).
     pub point_spacing: f64,
 }
@@ -144,6 +149,7 @@ impl Default for SynthConfig {
             epochs: vec![0, 3, 6, 12],
             width: 320,
             height: 240,
+            closeup_footprint_mm: None,
             point_spacing: 0.025,
         }
     }
@@ -189,6 +195,14 @@ impl SynthConfig {
             if !(8..=8192).contains(&v) {
                 return bad(field, format!("{v} is not in 8..=8192"));
             }
+        }
+        if let Some(mm) = self.closeup_footprint_mm
+            && !(0.05..=50.0).contains(&mm)
+        {
+            return bad(
+                "closeup_footprint_mm",
+                format!("{mm} mm is not in 0.05..=50"),
+            );
         }
         if !(0.002..=1.0).contains(&self.point_spacing) {
             return bad(
@@ -254,7 +268,9 @@ struct Prepared {
     def: scenes::SceneDef,
     plans: Plans,
     shots: Vec<camera::Shot>,
+    /// The route camera; `intrs` holds each shot's (close-ups may differ).
     intr: Intrinsics,
+    intrs: Vec<Intrinsics>,
     states: Vec<EpochDefects>,
     lights: Vec<Lighting>,
 }
@@ -269,11 +285,18 @@ fn prepare(config: &SynthConfig) -> Prepared {
     let plans = Plans::new(seed, epochs, &def.cracks, &def.spalls);
     let mut shots = def.route.clone();
     let last = epochs[epochs.len() - 1];
-    shots.extend(camera::closeups(
-        &scenes::sites(&def, &plans, last),
-        config.closeups,
-    ));
+    let sites = scenes::sites(&def, &plans, last);
+    shots.extend(camera::closeups(&sites, config.closeups));
     let intr = Intrinsics::from_hfov(config.width, config.height, def.hfov_deg);
+    let intrs = (shots.iter())
+        .map(|s| match (s.kind, config.closeup_footprint_mm) {
+            (camera::ShotKind::Closeup(id), Some(mm)) => sites
+                .iter()
+                .find(|site| site.id == id)
+                .map_or(intr, |site| camera::closeup_intrinsics(site, mm / 1000.0)),
+            _ => intr,
+        })
+        .collect();
     let states = epochs
         .iter()
         .map(|&m| plans.at(&def.world.parts, m))
@@ -291,6 +314,7 @@ fn prepare(config: &SynthConfig) -> Prepared {
         plans,
         shots,
         intr,
+        intrs,
         states,
         lights,
     }
@@ -347,7 +371,7 @@ fn render_epochs<'a>(
         tx.send(job)
             .map_err(|_| IngestError::invalid(out, "synth", "the file writer stopped"))
     };
-    let (seed, (w, h)) = (config.seed, (config.width, config.height));
+    let seed = config.seed;
     let names: Vec<String> = (0..p.shots.len()).map(frame_name).collect();
     let image_paths: Vec<String> = names.iter().map(|n| format!("images/{n}.png")).collect();
     let total = p.shots.len() * config.epochs.len();
@@ -381,10 +405,14 @@ fn render_epochs<'a>(
         };
         let mut seen = BTreeSet::new();
         for (i, cam) in cams.iter().enumerate() {
+            let intr = p.intrs[i];
+            let (w, h) = (intr.w, intr.h);
+            let ctx = render::RenderCtx { intr, ..ctx };
             let mut f = render::render(&ctx, cam, i);
             seen.append(&mut f.cells);
             let (dir, name) = (dir.clone(), names[i].clone());
             if e > 0 {
+                let first = render::RenderCtx { intr, ..first };
                 let reference = render::render(&first, cam, i).depth;
                 let path = dir.join("gt/reference_depth").join(format!("{name}.npy"));
                 send(Box::new(move || {
@@ -419,12 +447,12 @@ fn render_epochs<'a>(
         let measured = records::measure(&p.def.world, &p.plans, &p.states[e]);
         let mut bytes = files::write_json(&dir.join("gt/defects.json"), &measured)?;
         let transforms = dir.join("transforms.json");
-        bytes += files::write_transforms(&transforms, &p.intr, &cams, &image_paths)?;
+        bytes += files::write_transforms(&transforms, &p.intrs, &cams, &image_paths)?;
         let priors: Vec<Camera> = (cams.iter().enumerate())
             .map(|(i, c)| camera::prior(c, seed, month, i))
             .collect();
         let prior_path = dir.join("transforms_prior.json");
-        bytes += files::write_transforms(&prior_path, &p.intr, &priors, &image_paths)?;
+        bytes += files::write_transforms(&prior_path, &p.intrs, &priors, &image_paths)?;
         let summary = EpochSummary {
             month,
             dir: PathBuf::from(epoch_dir_name(month)),

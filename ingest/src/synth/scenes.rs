@@ -285,10 +285,12 @@ pub fn sites(def: &SceneDef, plans: &Plans, last_month: u32) -> Vec<Site> {
             v3(1.0, 0.0, 0.0)
         }
     };
+    let state = plans.at(parts, last_month);
     let mut out: Vec<Site> = plans
         .spalls
         .iter()
-        .map(|p| {
+        .enumerate()
+        .map(|(i, p)| {
             let part = &parts[p.spec.part];
             let n = part.face_normal(p.spec.face);
             let point = part.face_point(p.spec.face, p.spec.centre[0], p.spec.centre[1]);
@@ -298,19 +300,25 @@ pub fn sites(def: &SceneDef, plans: &Plans, last_month: u32) -> Vec<Site> {
                 normal: n,
                 tangent: tangent(n),
                 distance: 1.2,
+                // A spall not yet present at the last epoch is framed as a small one.
+                radius: (state.spalls.iter())
+                    .find(|st| st.plan == i)
+                    .map_or(0.05, |st| st.radius),
             }
         })
         .collect();
-    let state = plans.at(parts, last_month);
     for p in &plans.cracks {
         let part = &parts[p.spec.part];
         let n = part.face_normal(p.spec.face);
         // A crack not yet present at the last epoch is still aimed at its origin.
-        let mid = state
-            .cracks
-            .iter()
-            .find(|c| c.id == p.spec.id)
-            .map_or(p.path[0], |c| c.point_at(c.length / 2.0));
+        let grown = state.cracks.iter().find(|c| c.id == p.spec.id);
+        let mid = grown.map_or(p.path[0], |c| c.point_at(c.length / 2.0));
+        let reach = |q: [f64; 2]| (q[0] - mid[0]).hypot(q[1] - mid[1]);
+        let radius = grown.map_or(0.05, |c| {
+            (c.segs.iter())
+                .flat_map(|g| [reach(g.a), reach(g.b)])
+                .fold(0.0, f64::max)
+        });
         let point = part.face_point(p.spec.face, mid[0], mid[1]);
         out.push(Site {
             id: p.spec.id,
@@ -318,6 +326,7 @@ pub fn sites(def: &SceneDef, plans: &Plans, last_month: u32) -> Vec<Site> {
             normal: n,
             tangent: tangent(n),
             distance: 1.0,
+            radius,
         });
     }
     out

@@ -41,6 +41,7 @@ pub fn synthesise(scene: Scene, dir: &Path, width: u32, height: u32) -> anyhow::
         width,
         height,
         point_spacing: 0.025,
+        closeup_footprint_mm: None,
     };
     let summary = write_scene(&config, dir, &mut |_| {})?;
     let epoch = dir.join(&summary.epochs[0].dir);

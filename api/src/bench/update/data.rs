@@ -47,6 +47,7 @@ pub fn synthesise(
         width,
         height,
         point_spacing: 0.05,
+        closeup_footprint_mm: None,
     };
     let summary = write_scene(&config, dir, &mut |_| {})?;
     let mut epochs = Vec::new();
