@@ -160,6 +160,37 @@ pub fn grouped_components(on: &[bool], w: usize, h: usize, gap: f32) -> (Vec<u32
     (label, n)
 }
 
+/// `on` with its holes filled: background regions that do not reach the
+/// image's edge (4-connected, so a diagonal gap in a ring does not open it).
+pub fn fill_holes(on: &[bool], w: usize, h: usize) -> Vec<bool> {
+    let mut outside = vec![false; w * h];
+    let mut stack: Vec<usize> = (0..w * h)
+        .filter(|&p| {
+            let (x, y) = (p % w, p / w);
+            !on[p] && (x == 0 || y == 0 || x + 1 == w || y + 1 == h)
+        })
+        .collect();
+    for &p in &stack {
+        outside[p] = true;
+    }
+    while let Some(p) = stack.pop() {
+        let (x, y) = (p % w, p / w);
+        let next = [
+            (x > 0).then(|| p - 1),
+            (x + 1 < w).then(|| p + 1),
+            (y > 0).then(|| p - w),
+            (y + 1 < h).then(|| p + w),
+        ];
+        for q in next.into_iter().flatten() {
+            if !on[q] && !outside[q] {
+                outside[q] = true;
+                stack.push(q);
+            }
+        }
+    }
+    outside.iter().map(|&o| !o).collect()
+}
+
 /// The 8 neighbour offsets `(dx, dy)`.
 pub const NEIGHBOURS_8: [(isize, isize); 8] = [
     (-1, -1),
@@ -229,5 +260,26 @@ mod tests {
         let (label, n) = grouped_components(&on, w, h, 100.0);
         assert_eq!(n, 1);
         assert!(label.iter().zip(&on).all(|(&l, &o)| (l == 1) == o));
+    }
+
+    #[test]
+    fn a_ring_is_filled_and_a_bay_open_to_the_edge_is_not() {
+        let (w, h) = (7, 5);
+        // A ring around (2, 2), and a C open to the right edge around (5, 2).
+        let on: Vec<bool> = (0..w * h)
+            .map(|p| {
+                let (x, y) = (p % w, p / w);
+                let ring = (1..=3).contains(&x) && (1..=3).contains(&y) && (x, y) != (2, 2);
+                let bay = (4..=6).contains(&x) && (y == 1 || y == 3) || (x == 4 && y == 2);
+                ring || bay
+            })
+            .collect();
+        let filled = fill_holes(&on, w, h);
+        assert!(filled[2 * w + 2], "the ring's hole");
+        assert!(!filled[2 * w + 5] && !filled[2 * w + 6], "the bay");
+        assert_eq!(
+            filled.iter().filter(|&&b| b).count(),
+            on.iter().filter(|&&b| b).count() + 1
+        );
     }
 }

@@ -6,12 +6,12 @@
 //! values hold. The cues are also read on a coarser copy of a large image,
 //! where in a close-up the fracture's roughness shows (there texture alone
 //! suffices when it is several times the typical, vegetation aside). The
-//! candidates are closed into blobs, and blobs that are small or line-like are
-//! dropped.
+//! candidates are closed into blobs, their holes filled, and blobs that are
+//! small or line-like are dropped.
 
 use image::RgbImage;
 
-use crate::raster::{components, distance_sq, gaussian};
+use crate::raster::{components, distance_sq, fill_holes, gaussian};
 
 /// Tuning of the spall cues.
 #[derive(Clone, Debug, PartialEq)]
@@ -88,7 +88,9 @@ pub fn spalls(image: &RgbImage, p: &SpallParams) -> Vec<bool> {
             *c |= x < cw && y < ch && on[y * cw + x];
         }
     }
-    keep_blobs(&cand, w, h, p)
+    // Fracture that reads smooth in patches is still inside the spall, and its
+    // deepest point is often there.
+    keep_blobs(&fill_holes(&cand, w, h), w, h, p)
 }
 
 /// Grow by `r`, then shrink by `r` (grow the complement): joins candidates.
