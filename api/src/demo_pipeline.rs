@@ -48,6 +48,11 @@ pub struct PipelineSummary {
     pub glb_triangles: usize,
 }
 
+/// The close-ups' pixel footprint on the surface, mm: `bench diagnose`'s, and
+/// coarser for the quick run (a test's seconds).
+const CLOSEUP_FOOTPRINT_MM: f64 = 0.4;
+const QUICK_CLOSEUP_FOOTPRINT_MM: f64 = 0.6;
+
 fn synth_config(quick: bool) -> SynthConfig {
     let (width, height, views, closeups) = if quick {
         (96, 72, 3, 1)
@@ -63,7 +68,13 @@ fn synth_config(quick: bool) -> SynthConfig {
         width,
         height,
         point_spacing: 0.2,
-        closeup_footprint_mm: None,
+        // Close-ups at an inspection camera's footprint: the route views'
+        // pixels are centimetres, and no segmenter tells a crack from an edge there.
+        closeup_footprint_mm: Some(if quick {
+            QUICK_CLOSEUP_FOOTPRINT_MM
+        } else {
+            CLOSEUP_FOOTPRINT_MM
+        }),
     }
 }
 

@@ -96,10 +96,15 @@ fn the_chat_backend_is_sent_each_defects_crop() {
             "synth",
             "--views",
             "2",
+            // The spall's close-up at an inspection footprint: seed 1 has one by month 6.
+            "--seed",
+            "1",
             "--closeups",
             "1",
+            "--closeup-footprint-mm",
+            "0.6",
             "--epochs",
-            "0",
+            "0,3,6,12",
             "--width",
             "160",
             "--height",
@@ -111,7 +116,7 @@ fn the_chat_backend_is_sent_each_defects_crop() {
     );
     run(&store, &["init"], &[]);
     run(&store, &["asset", "create", "b", "--kind", "bridge"], &[]);
-    let epoch = synth.join("epoch_00");
+    let epoch = synth.join("epoch_06");
     run(
         &store,
         &[
@@ -144,6 +149,7 @@ fn the_chat_backend_is_sent_each_defects_crop() {
         &[("TWINVAULT_CHAT_URL", &url), ("TWINVAULT_CHAT_MODEL", "vl")],
     );
     let defects = report["defects"].as_array().expect("defects").len();
+    let closeup = image::open(epoch.join("images/frame_002.png")).unwrap();
     let bodies = bodies.lock().unwrap();
     assert!(defects > 0, "the synthetic epoch has defects: {report}");
     assert_eq!(bodies.len(), defects, "one request per defect");
@@ -152,10 +158,11 @@ fn the_chat_backend_is_sent_each_defects_crop() {
         let url = parts[1]["image_url"]["url"].as_str().unwrap();
         let b64 = url.strip_prefix("data:image/png;base64,").unwrap();
         let png = image::load_from_memory(&unbase64(b64)).unwrap();
-        // A crop of a 160×120 frame, not the frame itself unless the defect fills it.
+        // A crop of the spall's close-up, not the frame itself.
+        let (fw, fh) = (closeup.width(), closeup.height());
         assert!(
-            png.width() <= 160 && png.height() <= 120,
-            "{}x{}",
+            png.width() <= fw && png.height() <= fh && png.width() * png.height() < fw * fh,
+            "{}x{} of {fw}x{fh}",
             png.width(),
             png.height()
         );

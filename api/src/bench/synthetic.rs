@@ -175,6 +175,7 @@ fn source_keys(epochs: &[ScoredEpoch], seconds: f64) -> Value {
         "tracks_correct": t.correct,
         "tracks_total": t.total,
         "spurious_tracks": t.spurious_tracks,
+        "track_outcomes": t.outcomes,
         "met": {
             "crack_length": e.cracks > 0 && e.crack_length_error_pct_max <= GOAL_LENGTH_PCT,
             "crack_width_closeups": e.closeup_cracks > 0 && e.crack_width_error_mm_max_closeups <= GOAL_WIDTH_MM,

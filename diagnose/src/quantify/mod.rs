@@ -5,12 +5,15 @@
 
 pub mod camera;
 mod crack;
+pub mod edges;
 pub mod geom3;
 pub mod photometric;
 pub mod skeleton;
 mod spall;
 pub mod width_profile;
 mod window;
+
+use std::collections::BTreeMap;
 
 use serde::Serialize;
 
@@ -188,13 +191,17 @@ fn touches_border(pixel_box: [usize; 4], width: usize, height: usize) -> bool {
 /// pixels inside the joint's own dark line.
 pub const CRACK_GAP_PX: f32 = 16.0;
 
-/// The instances of a mask of `class`, rows first: each 8-connected component
-/// one, except that crack fragments within [`CRACK_GAP_PX`] are one.
-pub fn mask_instances(on: &[bool], class: DefectClass, w: usize, h: usize) -> Vec<u32> {
-    match class {
+/// The instances of a mask of `class` in a frame with world map `map`, rows
+/// first: each 8-connected component one, except that crack fragments within
+/// [`CRACK_GAP_PX`] are one; instances along the geometry's own edges are not
+/// defects ([`edges`]).
+pub fn mask_instances(on: &[bool], class: DefectClass, map: &WorldMap) -> Vec<u32> {
+    let (w, h) = (map.width, map.height);
+    let label = match class {
         DefectClass::Crack => grouped_components(on, w, h, CRACK_GAP_PX).0,
         _ => components(on, w, h).0,
-    }
+    };
+    edges::drop_along_edges(&label, map)
 }
 
 /// Measures each instance of `mask` ([`mask_instances`]) as one of `class`.
@@ -204,8 +211,35 @@ pub fn quantify_mask<C: ComponentLookup + ?Sized>(
     frame: Frame<'_>,
     components_of: &C,
 ) -> Vec<DefectMeasurement> {
-    let label = mask_instances(&to_bool(mask), class, frame.map.width, frame.map.height);
+    let label = mask_instances(&to_bool(mask), class, frame.map);
     quantify_instances(&label, &|_| Some(class), &|_| None, frame, components_of)
+}
+
+/// The component (or none) most of `pts` lie on, and those of `pts` on it: a
+/// mask that spills over an element's silhouette has points metres behind
+/// it, which would stretch its box over other defects.
+fn on_own_component<C: ComponentLookup + ?Sized>(
+    pts: Vec<V3>,
+    components: &C,
+) -> (Option<String>, Vec<V3>) {
+    let names: Vec<Option<String>> = pts.iter().map(|&p| components.component_at(p)).collect();
+    let mut votes = BTreeMap::<Option<&str>, usize>::new();
+    for n in &names {
+        *votes.entry(n.as_deref()).or_default() += 1;
+    }
+    // Most votes; the first of equals (in name order), so the choice is deterministic.
+    let owner = votes
+        .iter()
+        .max_by(|a, b| a.1.cmp(b.1).then(b.0.cmp(a.0)))
+        .and_then(|(n, _)| n.map(str::to_string));
+    let Some(owner) = owner else {
+        return (None, pts);
+    };
+    let kept = (pts.into_iter().zip(&names))
+        .filter(|(_, n)| n.as_deref() == Some(owner.as_str()))
+        .map(|(p, _)| p)
+        .collect();
+    (Some(owner), kept)
 }
 
 /// Measures one region; `None` when it has no valid world point.
@@ -226,6 +260,7 @@ pub fn measure_region<C: ComponentLookup + ?Sized>(
     if pts.is_empty() {
         return None;
     }
+    let (component, pts) = on_own_component(pts, components);
     let n = pts.len() as f64;
     let sum = pts.iter().fold([0.0; 3], |a, p| camera::add(a, *p));
     let centroid = camera::scale(sum, 1.0 / n);
@@ -252,7 +287,7 @@ pub fn measure_region<C: ComponentLookup + ?Sized>(
         instance,
         class,
         pixels: pts.len(),
-        component: components.component_at(centroid),
+        component,
         centroid,
         bbox_min,
         bbox_max,

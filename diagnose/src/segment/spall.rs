@@ -36,6 +36,10 @@ pub struct SpallParams {
     /// Coarser scales the cues are also read at (downsampling factors): in a
     /// close-up a fracture is rough at a scale of tens of pixels, not of a few.
     pub coarse_factors: Vec<usize>,
+    /// Smallest share of a blob's interior (farther than 3σ from its outline)
+    /// where the cues hold: an element's edge reads rough in a band, and the
+    /// band closed around a lit face would otherwise make the face a spall.
+    pub min_interior_share: f32,
 }
 
 impl Default for SpallParams {
@@ -50,6 +54,7 @@ impl Default for SpallParams {
             min_fill: 0.3,
             rough_alone: 4.0,
             coarse_factors: vec![4],
+            min_interior_share: 0.6,
         }
     }
 }
@@ -74,7 +79,8 @@ const MIN_COARSE_SIDE: u32 = 160;
 /// The spall mask of `image`, booleans rows first.
 pub fn spalls(image: &RgbImage, p: &SpallParams) -> Vec<bool> {
     let (w, h) = (image.width() as usize, image.height() as usize);
-    let mut cand = closing(&candidates(image, p, false), w, h, p.close_radius);
+    let mut raw = candidates(image, p, false);
+    let mut cand = closing(&raw, w, h, p.close_radius);
     for &k in p.coarse_factors.iter().filter(|&&k| k > 1) {
         let (cw, ch) = (image.width() / k as u32, image.height() / k as u32);
         if cw.min(ch) < MIN_COARSE_SIDE {
@@ -82,15 +88,45 @@ pub fn spalls(image: &RgbImage, p: &SpallParams) -> Vec<bool> {
         }
         let coarse = image::imageops::resize(image, cw, ch, image::imageops::FilterType::Triangle);
         let (cw, ch) = (cw as usize, ch as usize);
-        let on = closing(&candidates(&coarse, p, true), cw, ch, p.close_radius);
-        for (i, c) in cand.iter_mut().enumerate() {
+        let coarse_raw = candidates(&coarse, p, true);
+        let on = closing(&coarse_raw, cw, ch, p.close_radius);
+        for i in 0..w * h {
             let (x, y) = ((i % w) / k, (i / w) / k);
-            *c |= x < cw && y < ch && on[y * cw + x];
+            if x < cw && y < ch {
+                cand[i] |= on[y * cw + x];
+                raw[i] |= coarse_raw[y * cw + x];
+            }
         }
     }
     // Fracture that reads smooth in patches is still inside the spall, and its
     // deepest point is often there.
-    keep_blobs(&fill_holes(&cand, w, h), w, h, p)
+    let blobs = keep_blobs(&fill_holes(&cand, w, h), w, h, p);
+    rough_inside(&blobs, &raw, w, h, 3.0 * p.sigma, p.min_interior_share)
+}
+
+/// Keeps the blobs of `blobs` whose interior (pixels farther than `inset`
+/// from outside the blob) exists and has a share of at least `min_share`
+/// marked in `cues`.
+fn rough_inside(
+    blobs: &[bool],
+    cues: &[bool],
+    w: usize,
+    h: usize,
+    inset: f32,
+    min_share: f32,
+) -> Vec<bool> {
+    let outside: Vec<bool> = blobs.iter().map(|&b| !b).collect();
+    let depth = distance_sq(&outside, w, h);
+    let (label, n) = components(blobs, w, h);
+    let (mut inner, mut marked) = (vec![0usize; n as usize + 1], vec![0usize; n as usize + 1]);
+    for i in (0..w * h).filter(|&i| label[i] != 0 && depth[i] > inset * inset) {
+        inner[label[i] as usize] += 1;
+        marked[label[i] as usize] += usize::from(cues[i]);
+    }
+    let keep: Vec<bool> = (0..=n as usize)
+        .map(|l| inner[l] > 0 && marked[l] as f32 >= min_share * inner[l] as f32)
+        .collect();
+    label.iter().map(|&l| l != 0 && keep[l as usize]).collect()
 }
 
 /// Grow by `r`, then shrink by `r` (grow the complement): joins candidates.

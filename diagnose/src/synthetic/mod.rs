@@ -123,7 +123,6 @@ pub fn detect_segmented<C: ComponentLookup + ?Sized>(
     masks: &ClassMasks,
     components_of: &C,
 ) -> Vec<Detection> {
-    let (w, h) = (f.frame.map.width, f.frame.map.height);
     let instances: Vec<u32> = f
         .instances
         .iter()
@@ -134,7 +133,7 @@ pub fn detect_segmented<C: ComponentLookup + ?Sized>(
         (&masks.crack, DefectClass::Crack),
         (&masks.spalling, DefectClass::Spalling),
     ] {
-        let label = mask_instances(&to_bool(mask), class, w, h);
+        let label = mask_instances(&to_bool(mask), class, f.frame.map);
         let owners = majority_instances(&label, &instances);
         for m in quantify_instances(&label, &|_| Some(class), &|_| None, f.frame, components_of) {
             out.push(Detection {
