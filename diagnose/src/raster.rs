@@ -216,6 +216,47 @@ pub fn remove_small(on: &[bool], w: usize, h: usize, min_pixels: usize) -> Vec<b
         .collect()
 }
 
+/// A component this long (pixels along its main axis) or longer whose pixels
+/// lie within this RMS (pixels) of one line is a straight feature (a formwork
+/// joint, a drip groove, an edge), not a crack: a 4-pixel band has an RMS of 1.15.
+pub const STRAIGHT_EXTENT_PX: f32 = 60.0;
+pub const STRAIGHT_RMS_PX: f32 = 1.2;
+
+/// `on` without its straight features: components at least `extent` pixels
+/// long along their main axis whose pixels lie within `rms` of that axis.
+pub fn drop_straight(on: &[bool], w: usize, h: usize, extent: f32, rms: f32) -> Vec<bool> {
+    let (label, n) = components(on, w, h);
+    // Per component: count, sums of x, y, x², y², xy (pixel moments).
+    let mut m = vec![[0.0f64; 6]; n as usize + 1];
+    for (p, &l) in label.iter().enumerate().filter(|(_, l)| **l != 0) {
+        let (x, y) = ((p % w) as f64, (p / w) as f64);
+        let s = &mut m[l as usize];
+        for (k, v) in [1.0, x, y, x * x, y * y, x * y].into_iter().enumerate() {
+            s[k] += v;
+        }
+    }
+    let straight: Vec<bool> = m
+        .iter()
+        .map(|s| {
+            let c = s[0].max(1.0);
+            let (mx, my) = (s[1] / c, s[2] / c);
+            let (sxx, syy, sxy) = (s[3] / c - mx * mx, s[4] / c - my * my, s[5] / c - mx * my);
+            // Variances along and across the main axis (the covariance's eigenvalues).
+            let (half, d) = (
+                0.5 * (sxx + syy),
+                (0.25 * (sxx - syy).powi(2) + sxy * sxy).sqrt(),
+            );
+            let (along, across) = (half + d, (half - d).max(0.0));
+            // A uniform segment of length L has variance L²/12 along it.
+            (12.0 * along).sqrt() >= f64::from(extent) && across.sqrt() <= f64::from(rms)
+        })
+        .collect();
+    label
+        .iter()
+        .map(|&l| l != 0 && !straight[l as usize])
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

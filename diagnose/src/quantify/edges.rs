@@ -17,6 +17,10 @@ pub const CREASE_SINE: f64 = 0.34;
 /// edge is a few pixels wide after blur, and a narrow face (a fascia, a chamfer)
 /// between two edges reads as one line.
 pub const EDGE_BAND_PX: f32 = 6.0;
+/// Crack pixels this close to an edge (pixels) are the edge's own line: taken
+/// out before cracks are grouped, so a joint or a crack that meets an edge is
+/// judged on its own.
+pub const ON_EDGE_PX: f32 = 2.0;
 /// An instance with at least this share of its pixels along edges follows the
 /// geometry, not a crack: a crack that starts at an edge runs away from it.
 pub const ALONG_EDGE_SHARE: f64 = 0.5;
@@ -58,6 +62,13 @@ pub fn geometric_edges(map: &WorldMap) -> Vec<bool> {
         }
     }
     edge
+}
+
+/// `on` without its pixels within [`ON_EDGE_PX`] of an edge of `map`.
+pub fn off_edges(on: &[bool], map: &WorldMap) -> Vec<bool> {
+    let near = distance_sq(&geometric_edges(map), map.width, map.height);
+    let band = ON_EDGE_PX * ON_EDGE_PX;
+    on.iter().zip(&near).map(|(&o, &d)| o && d > band).collect()
 }
 
 /// `label` (instances, rows first, 0 = none) without the instances that lie

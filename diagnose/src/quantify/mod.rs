@@ -24,7 +24,10 @@ pub use spall::{RING_INNER, RING_OUTER, SpallGeometry, measure_spall};
 pub use window::Window;
 
 use crate::DefectClass;
-use crate::raster::{Mask, components, grouped_components, to_bool};
+use crate::raster::{
+    Mask, STRAIGHT_EXTENT_PX, STRAIGHT_RMS_PX, components, drop_straight, grouped_components,
+    to_bool,
+};
 
 /// A named axis-aligned box: a component's extent in world coordinates.
 #[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
@@ -192,13 +195,19 @@ fn touches_border(pixel_box: [usize; 4], width: usize, height: usize) -> bool {
 pub const CRACK_GAP_PX: f32 = 16.0;
 
 /// The instances of a mask of `class` in a frame with world map `map`, rows
-/// first: each 8-connected component one, except that crack fragments within
+/// first: each 8-connected component one, except that crack pixels on the
+/// geometry's edges and straight crack features go, and crack fragments within
 /// [`CRACK_GAP_PX`] are one; instances along the geometry's own edges are not
 /// defects ([`edges`]).
 pub fn mask_instances(on: &[bool], class: DefectClass, map: &WorldMap) -> Vec<u32> {
     let (w, h) = (map.width, map.height);
     let label = match class {
-        DefectClass::Crack => grouped_components(on, w, h, CRACK_GAP_PX).0,
+        DefectClass::Crack => {
+            // A joint that ran into an edge is straight once the edge's line is gone.
+            let on = edges::off_edges(on, map);
+            let on = drop_straight(&on, w, h, STRAIGHT_EXTENT_PX, STRAIGHT_RMS_PX);
+            grouped_components(&on, w, h, CRACK_GAP_PX).0
+        }
         _ => components(on, w, h).0,
     };
     edges::drop_along_edges(&label, map)

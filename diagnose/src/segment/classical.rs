@@ -8,7 +8,7 @@ use image::RgbImage;
 
 use super::{ClassMasks, Segmenter, ridge, spall};
 use crate::Result;
-use crate::raster::{components, remove_small};
+use crate::raster::{components, drop_straight, remove_small};
 
 /// Tuning of the crack filter; the defaults were chosen by a small grid search
 /// on the 70 CrackForest training images (pooled F1 0.76 at 2 px tolerance).
@@ -56,8 +56,8 @@ impl Default for CrackParams {
             low_over_noise: 1.0,
             min_pixels: 40,
             min_extent: 20,
-            straight_extent: 60.0,
-            straight_rms: 1.2,
+            straight_extent: crate::raster::STRAIGHT_EXTENT_PX,
+            straight_rms: crate::raster::STRAIGHT_RMS_PX,
             green_ratio: 1.08,
         }
     }
@@ -161,41 +161,6 @@ fn vegetation(image: &RgbImage, ratio: f32) -> Vec<bool> {
     let (r, g, b) = (channel(0), channel(1), channel(2));
     (0..w * h)
         .map(|i| g[i] > ratio * r[i] && g[i] > ratio * b[i])
-        .collect()
-}
-
-/// `on` without its straight features: components at least `extent` pixels
-/// long along their main axis whose pixels lie within `rms` of that axis.
-fn drop_straight(on: &[bool], w: usize, h: usize, extent: f32, rms: f32) -> Vec<bool> {
-    let (label, n) = components(on, w, h);
-    // Per component: count, sums of x, y, x², y², xy (pixel moments).
-    let mut m = vec![[0.0f64; 6]; n as usize + 1];
-    for (p, &l) in label.iter().enumerate().filter(|(_, l)| **l != 0) {
-        let (x, y) = ((p % w) as f64, (p / w) as f64);
-        let s = &mut m[l as usize];
-        for (k, v) in [1.0, x, y, x * x, y * y, x * y].into_iter().enumerate() {
-            s[k] += v;
-        }
-    }
-    let straight: Vec<bool> = m
-        .iter()
-        .map(|s| {
-            let c = s[0].max(1.0);
-            let (mx, my) = (s[1] / c, s[2] / c);
-            let (sxx, syy, sxy) = (s[3] / c - mx * mx, s[4] / c - my * my, s[5] / c - mx * my);
-            // Variances along and across the main axis (the covariance's eigenvalues).
-            let (half, d) = (
-                0.5 * (sxx + syy),
-                (0.25 * (sxx - syy).powi(2) + sxy * sxy).sqrt(),
-            );
-            let (along, across) = (half + d, (half - d).max(0.0));
-            // A uniform segment of length L has variance L²/12 along it.
-            (12.0 * along).sqrt() >= f64::from(extent) && across.sqrt() <= f64::from(rms)
-        })
-        .collect();
-    label
-        .iter()
-        .map(|&l| l != 0 && !straight[l as usize])
         .collect()
 }
 
