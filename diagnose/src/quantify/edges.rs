@@ -64,22 +64,26 @@ pub fn geometric_edges(map: &WorldMap) -> Vec<bool> {
     edge
 }
 
-/// `on` without its pixels within [`ON_EDGE_PX`] of an edge of `map`.
-pub fn off_edges(on: &[bool], map: &WorldMap) -> Vec<bool> {
-    let near = distance_sq(&geometric_edges(map), map.width, map.height);
+/// Squared distance (pixels²) from every pixel to the nearest edge of `map`.
+pub fn edge_distance_sq(map: &WorldMap) -> Vec<f32> {
+    distance_sq(&geometric_edges(map), map.width, map.height)
+}
+
+/// `on` without its pixels within [`ON_EDGE_PX`] of an edge (`near`: from
+/// [`edge_distance_sq`]).
+pub fn off_edges(on: &[bool], near: &[f32]) -> Vec<bool> {
     let band = ON_EDGE_PX * ON_EDGE_PX;
-    on.iter().zip(&near).map(|(&o, &d)| o && d > band).collect()
+    on.iter().zip(near).map(|(&o, &d)| o && d > band).collect()
 }
 
 /// `label` (instances, rows first, 0 = none) without the instances that lie
-/// along the edges of `map`: [`ALONG_EDGE_SHARE`] of their pixels within
-/// [`EDGE_BAND_PX`] of one.
-pub fn drop_along_edges(label: &[u32], map: &WorldMap) -> Vec<u32> {
-    let near = distance_sq(&geometric_edges(map), map.width, map.height);
+/// along edges: [`ALONG_EDGE_SHARE`] of their pixels within [`EDGE_BAND_PX`]
+/// of one (`near`: from [`edge_distance_sq`]).
+pub fn drop_along_edges(label: &[u32], near: &[f32]) -> Vec<u32> {
     let band = EDGE_BAND_PX * EDGE_BAND_PX;
     let n = label.iter().copied().max().unwrap_or(0) as usize;
     let (mut all, mut along) = (vec![0usize; n + 1], vec![0usize; n + 1]);
-    for (&l, &d) in label.iter().zip(&near) {
+    for (&l, &d) in label.iter().zip(near) {
         all[l as usize] += 1;
         along[l as usize] += usize::from(d <= band);
     }
@@ -144,7 +148,7 @@ mod tests {
         for x in 1..40 {
             label[24 * w + x] = 2;
         }
-        let kept = drop_along_edges(&label, &map);
+        let kept = drop_along_edges(&label, &edge_distance_sq(&map));
         assert!(!kept.contains(&1) && kept.contains(&2));
     }
 }

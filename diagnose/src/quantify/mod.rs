@@ -201,16 +201,17 @@ pub const CRACK_GAP_PX: f32 = 16.0;
 /// defects ([`edges`]).
 pub fn mask_instances(on: &[bool], class: DefectClass, map: &WorldMap) -> Vec<u32> {
     let (w, h) = (map.width, map.height);
+    let near = edges::edge_distance_sq(map);
     let label = match class {
         DefectClass::Crack => {
             // A joint that ran into an edge is straight once the edge's line is gone.
-            let on = edges::off_edges(on, map);
+            let on = edges::off_edges(on, &near);
             let on = drop_straight(&on, w, h, STRAIGHT_EXTENT_PX, STRAIGHT_RMS_PX);
             grouped_components(&on, w, h, CRACK_GAP_PX).0
         }
         _ => components(on, w, h).0,
     };
-    edges::drop_along_edges(&label, map)
+    edges::drop_along_edges(&label, &near)
 }
 
 /// Measures each instance of `mask` ([`mask_instances`]) as one of `class`.
