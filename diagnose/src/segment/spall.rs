@@ -7,7 +7,8 @@
 //! where in a close-up the fracture's roughness shows (there texture alone
 //! suffices when it is several times the typical, vegetation aside). The
 //! candidates are closed into blobs, their holes filled, and blobs that are
-//! small or line-like are dropped.
+//! small or line-like, or smooth inside (an edge's rough band closed around a
+//! lit face), are dropped.
 
 use image::RgbImage;
 
@@ -249,5 +250,26 @@ mod tests {
         let m = spalls(&img, &SpallParams::default());
         assert!(m[30 * w as usize + 40], "centre of the patch missed");
         assert!(!m[5 * w as usize + 5], "smooth concrete marked");
+    }
+
+    #[test]
+    fn a_lit_smooth_face_is_not_a_spall_though_its_outline_is_rough() {
+        let (w, h) = (80u32, 60u32);
+        let mut img = RgbImage::new(w, h);
+        for (x, y, px) in img.enumerate_pixels_mut() {
+            let base = 120.0 + 3.0 * ((x as f32 * 0.7).sin() + (y as f32 * 0.5).cos());
+            // A face in sunlight: brighter, as smooth as the rest.
+            let lit = (20..60).contains(&x) && (12..48).contains(&y);
+            let v = if lit { base + 70.0 } else { base } as u8;
+            *px = image::Rgb([v, v, v]);
+        }
+        let m = spalls(&img, &SpallParams::default());
+        assert!(!m.iter().any(|&s| s), "the lit face or its outline marked");
+        // The same image with the interior test off marks the face: the test decides.
+        let loose = SpallParams {
+            min_interior_share: 0.0,
+            ..SpallParams::default()
+        };
+        assert!(spalls(&img, &loose)[30 * w as usize + 40]);
     }
 }
