@@ -16,6 +16,7 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 use twinvault_diagnose::DefectClass;
 use twinvault_diagnose::knowledge::KnowledgeBase;
+use twinvault_diagnose::quantify::edges::edge_distance_sq;
 use twinvault_diagnose::quantify::{DefectMeasurement, Frame, quantify_mask};
 use twinvault_diagnose::report::{ImagePart, ReportBackend, diagnose, to_html, to_markdown};
 use twinvault_diagnose::retrieve::Bm25Retriever;
@@ -115,11 +116,12 @@ fn measure_frames(
             map: &f.map,
             image: Some(&f.image),
         };
+        let near = edge_distance_sq(&f.map);
         for (mask, class) in [
             (&masks.crack, DefectClass::Crack),
             (&masks.spalling, DefectClass::Spalling),
         ] {
-            for m in quantify_mask(mask, class, frame, components) {
+            for m in quantify_mask(mask, class, frame, &near, components) {
                 if m.component.is_some() {
                     measured.push((m, i));
                 } else {

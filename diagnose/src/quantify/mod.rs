@@ -194,34 +194,35 @@ fn touches_border(pixel_box: [usize; 4], width: usize, height: usize) -> bool {
 /// pixels inside the joint's own dark line.
 pub const CRACK_GAP_PX: f32 = 16.0;
 
-/// The instances of a mask of `class` in a frame with world map `map`, rows
-/// first: each 8-connected component one, except that crack pixels on the
+/// The instances of a mask of `class` in a frame with world map `map` (`near`:
+/// its [`edges::edge_distance_sq`], computed once per frame), rows first: each 8-connected component one, except that crack pixels on the
 /// geometry's edges and straight crack features go, and crack fragments within
 /// [`CRACK_GAP_PX`] are one; instances along the geometry's own edges are not
 /// defects ([`edges`]).
-pub fn mask_instances(on: &[bool], class: DefectClass, map: &WorldMap) -> Vec<u32> {
+pub fn mask_instances(on: &[bool], class: DefectClass, map: &WorldMap, near: &[f32]) -> Vec<u32> {
     let (w, h) = (map.width, map.height);
-    let near = edges::edge_distance_sq(map);
     let label = match class {
         DefectClass::Crack => {
             // A joint that ran into an edge is straight once the edge's line is gone.
-            let on = edges::off_edges(on, &near);
+            let on = edges::off_edges(on, near);
             let on = drop_straight(&on, w, h, STRAIGHT_EXTENT_PX, STRAIGHT_RMS_PX);
             grouped_components(&on, w, h, CRACK_GAP_PX).0
         }
         _ => components(on, w, h).0,
     };
-    edges::drop_along_edges(&label, &near)
+    edges::drop_along_edges(&label, near)
 }
 
-/// Measures each instance of `mask` ([`mask_instances`]) as one of `class`.
+/// Measures each instance of `mask` ([`mask_instances`], `near` as there) as
+/// one of `class`.
 pub fn quantify_mask<C: ComponentLookup + ?Sized>(
     mask: &Mask,
     class: DefectClass,
     frame: Frame<'_>,
+    near: &[f32],
     components_of: &C,
 ) -> Vec<DefectMeasurement> {
-    let label = mask_instances(&to_bool(mask), class, frame.map);
+    let label = mask_instances(&to_bool(mask), class, frame.map, near);
     quantify_instances(&label, &|_| Some(class), &|_| None, frame, components_of)
 }
 

@@ -128,12 +128,13 @@ pub fn detect_segmented<C: ComponentLookup + ?Sized>(
         .iter()
         .map(|&i| parent_spall(truth, i).unwrap_or(i))
         .collect();
+    let near = crate::quantify::edges::edge_distance_sq(f.frame.map);
     let mut out = Vec::new();
     for (mask, class) in [
         (&masks.crack, DefectClass::Crack),
         (&masks.spalling, DefectClass::Spalling),
     ] {
-        let label = mask_instances(&to_bool(mask), class, f.frame.map);
+        let label = mask_instances(&to_bool(mask), class, f.frame.map, &near);
         let owners = majority_instances(&label, &instances);
         for m in quantify_instances(&label, &|_| Some(class), &|_| None, f.frame, components_of) {
             out.push(Detection {
