@@ -222,39 +222,92 @@ pub fn remove_small(on: &[bool], w: usize, h: usize, min_pixels: usize) -> Vec<b
 pub const STRAIGHT_EXTENT_PX: f32 = 60.0;
 pub const STRAIGHT_RMS_PX: f32 = 1.2;
 
-/// `on` without its straight features: components at least `extent` pixels
-/// long along their main axis whose pixels lie within `rms` of that axis.
-pub fn drop_straight(on: &[bool], w: usize, h: usize, extent: f32, rms: f32) -> Vec<bool> {
-    let (label, n) = components(on, w, h);
+/// A component's pixels fitted by one line (their main axis): the length along
+/// it, the RMS distance across it (pixels), and the two pixels farthest along
+/// it either way (rows-first indices).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LineFit {
+    pub extent: f32,
+    pub across_rms: f32,
+    pub ends: [usize; 2],
+}
+
+impl LineFit {
+    /// At least `extent` long with its pixels within `rms` of the axis.
+    pub fn is_straight(&self, extent: f32, rms: f32) -> bool {
+        self.extent >= extent && self.across_rms <= rms
+    }
+}
+
+/// Each component's [`LineFit`] (`label`, `n` as from [`components`]; index 0,
+/// the background, is a zero fit).
+pub fn line_fits(label: &[u32], n: u32, w: usize) -> Vec<LineFit> {
     // Per component: count, sums of x, y, x², y², xy (pixel moments).
     let mut m = vec![[0.0f64; 6]; n as usize + 1];
+    let xy = |p: usize| ((p % w) as f64, (p / w) as f64);
     for (p, &l) in label.iter().enumerate().filter(|(_, l)| **l != 0) {
-        let (x, y) = ((p % w) as f64, (p / w) as f64);
+        let (x, y) = xy(p);
         let s = &mut m[l as usize];
         for (k, v) in [1.0, x, y, x * x, y * y, x * y].into_iter().enumerate() {
             s[k] += v;
         }
     }
-    let straight: Vec<bool> = m
+    // Per component: centre, main axis, and the variances along and across it.
+    let axes: Vec<([f64; 2], [f64; 2], f64, f64)> = m
         .iter()
         .map(|s| {
             let c = s[0].max(1.0);
             let (mx, my) = (s[1] / c, s[2] / c);
             let (sxx, syy, sxy) = (s[3] / c - mx * mx, s[4] / c - my * my, s[5] / c - mx * my);
-            // Variances along and across the main axis (the covariance's eigenvalues).
+            // The covariance's eigenvalues, and the larger one's eigenvector.
             let (half, d) = (
                 0.5 * (sxx + syy),
                 (0.25 * (sxx - syy).powi(2) + sxy * sxy).sqrt(),
             );
             let (along, across) = (half + d, (half - d).max(0.0));
-            // A uniform segment of length L has variance L²/12 along it.
-            (12.0 * along).sqrt() >= f64::from(extent) && across.sqrt() <= f64::from(rms)
+            let dir = if sxy != 0.0 {
+                [sxy, along - sxx]
+            } else if sxx >= syy {
+                [1.0, 0.0]
+            } else {
+                [0.0, 1.0]
+            };
+            let len = dir[0].hypot(dir[1]);
+            ([mx, my], [dir[0] / len, dir[1] / len], along, across)
         })
         .collect();
-    label
-        .iter()
-        .map(|&l| l != 0 && !straight[l as usize])
+    let mut ends = vec![[(f64::INFINITY, 0usize), (f64::NEG_INFINITY, 0usize)]; n as usize + 1];
+    for (p, &l) in label.iter().enumerate().filter(|(_, l)| **l != 0) {
+        let ((x, y), (c, dir, ..)) = (xy(p), axes[l as usize]);
+        let t = (x - c[0]) * dir[0] + (y - c[1]) * dir[1];
+        let e = &mut ends[l as usize];
+        if t < e[0].0 {
+            e[0] = (t, p);
+        }
+        if t > e[1].0 {
+            e[1] = (t, p);
+        }
+    }
+    (axes.iter().zip(&ends))
+        .map(|(&(_, _, along, across), e)| LineFit {
+            // A uniform segment of length L has variance L²/12 along it.
+            extent: (12.0 * along).sqrt() as f32,
+            across_rms: across.sqrt() as f32,
+            ends: [e[0].1, e[1].1],
+        })
         .collect()
+}
+
+/// `on` without the components whose [`LineFit`] `straight` holds for.
+pub fn drop_straight(
+    on: &[bool],
+    w: usize,
+    h: usize,
+    straight: impl Fn(&LineFit) -> bool,
+) -> Vec<bool> {
+    let (label, n) = components(on, w, h);
+    let gone: Vec<bool> = line_fits(&label, n, w).iter().map(straight).collect();
+    label.iter().map(|&l| l != 0 && !gone[l as usize]).collect()
 }
 
 #[cfg(test)]
@@ -301,6 +354,44 @@ mod tests {
         let (label, n) = grouped_components(&on, w, h, 100.0);
         assert_eq!(n, 1);
         assert!(label.iter().zip(&on).all(|(&l, &o)| (l == 1) == o));
+    }
+
+    #[test]
+    fn a_line_fit_finds_a_slanted_band_and_its_ends() {
+        let (w, h) = (40, 30);
+        // A band 2 pixels thick from (2, 3) to (31, 22): slope 19/29.
+        let on: Vec<bool> = (0..w * h)
+            .map(|p| {
+                let (x, y) = ((p % w) as f64, (p / w) as f64);
+                let off = (y - 3.0) - (x - 2.0) * 19.0 / 29.0;
+                (2.0..=31.0).contains(&x) && (0.0..2.0).contains(&off)
+            })
+            .collect();
+        let (label, n) = components(&on, w, h);
+        assert_eq!(n, 1);
+        let fit = line_fits(&label, n, w)[1];
+        let length = 29.0f32.hypot(19.0);
+        assert!(
+            (fit.extent - length).abs() < 2.0,
+            "{fit:?} against {length}"
+        );
+        assert!(fit.across_rms < 1.0, "{fit:?}");
+        let ends: Vec<(usize, usize)> = fit.ends.iter().map(|&p| (p % w, p / w)).collect();
+        assert!(
+            ends.iter().any(|&(x, _)| x == 2) && ends.iter().any(|&(x, _)| x == 31),
+            "{ends:?}"
+        );
+        assert!(fit.is_straight(30.0, 1.2) && !fit.is_straight(40.0, 1.2));
+        // Bent into an L, the same pixels are no longer one line.
+        let mut bent = on.clone();
+        (0..w * h).for_each(|p| bent[p] |= p % w == 31 && p / w < 22);
+        let (label, n) = components(&bent, w, h);
+        assert!(!line_fits(&label, n, w)[1].is_straight(30.0, 1.2));
+        assert!(
+            drop_straight(&on, w, h, |f| f.is_straight(30.0, 1.2))
+                .iter()
+                .all(|&b| !b)
+        );
     }
 
     #[test]

@@ -25,8 +25,8 @@ pub use window::Window;
 
 use crate::DefectClass;
 use crate::raster::{
-    Mask, STRAIGHT_EXTENT_PX, STRAIGHT_RMS_PX, components, drop_straight, grouped_components,
-    to_bool,
+    LineFit, Mask, STRAIGHT_EXTENT_PX, STRAIGHT_RMS_PX, components, drop_straight,
+    grouped_components, to_bool,
 };
 
 /// A named axis-aligned box: a component's extent in world coordinates.
@@ -194,9 +194,30 @@ fn touches_border(pixel_box: [usize; 4], width: usize, height: usize) -> bool {
 /// pixels inside the joint's own dark line.
 pub const CRACK_GAP_PX: f32 = 16.0;
 
+/// A feature straight to within [`STRAIGHT_RMS_PX`] that runs this far on the
+/// surface (metres) is a formwork joint or a groove, however few pixels it
+/// spans: a route view sees a panel's joint, 1.2 m, as 50 pixels, while a
+/// crack's path wanders off any line within a few centimetres.
+pub const JOINT_MIN_LENGTH_M: f64 = 0.3;
+
+/// Whether a crack mask's component `fit` is a joint or groove in `map`: straight
+/// and long in pixels ([`STRAIGHT_EXTENT_PX`]) or on the surface
+/// ([`JOINT_MIN_LENGTH_M`], between its ends' world points).
+fn is_joint(fit: &LineFit, map: &WorldMap) -> bool {
+    let on_surface = || match (map.valid[fit.ends[0]], map.valid[fit.ends[1]]) {
+        (true, true) => camera::norm(camera::sub(
+            map.points[fit.ends[1]],
+            map.points[fit.ends[0]],
+        )),
+        _ => 0.0,
+    };
+    fit.across_rms <= STRAIGHT_RMS_PX
+        && (fit.extent >= STRAIGHT_EXTENT_PX || on_surface() >= JOINT_MIN_LENGTH_M)
+}
+
 /// The instances of a mask of `class` in a frame with world map `map` (`near`:
 /// its [`edges::edge_distance_sq`], computed once per frame), rows first: each 8-connected component one, except that crack pixels on the
-/// geometry's edges and straight crack features go, and crack fragments within
+/// geometry's edges and joints ([`is_joint`]) go, and crack fragments within
 /// [`CRACK_GAP_PX`] are one; instances along the geometry's own edges are not
 /// defects ([`edges`]).
 pub fn mask_instances(on: &[bool], class: DefectClass, map: &WorldMap, near: &[f32]) -> Vec<u32> {
@@ -205,7 +226,7 @@ pub fn mask_instances(on: &[bool], class: DefectClass, map: &WorldMap, near: &[f
         DefectClass::Crack => {
             // A joint that ran into an edge is straight once the edge's line is gone.
             let on = edges::off_edges(on, near);
-            let on = drop_straight(&on, w, h, STRAIGHT_EXTENT_PX, STRAIGHT_RMS_PX);
+            let on = drop_straight(&on, w, h, |f| is_joint(f, map));
             grouped_components(&on, w, h, CRACK_GAP_PX).0
         }
         _ => components(on, w, h).0,
@@ -351,4 +372,49 @@ pub fn measure_region<C: ComponentLookup + ?Sized>(
         }
     }
     Some(m)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A flat wall seen square-on, `footprint` metres per pixel.
+    fn wall(w: usize, h: usize, footprint: f64) -> WorldMap {
+        let points = (0..w * h)
+            .map(|p| [(p % w) as f64 * footprint, (p / w) as f64 * footprint, 0.0])
+            .collect();
+        WorldMap {
+            width: w,
+            height: h,
+            points,
+            valid: vec![true; w * h],
+        }
+    }
+
+    #[test]
+    fn a_short_straight_line_is_a_joint_only_when_long_on_the_surface() {
+        let (w, h) = (80, 60);
+        let mut on = vec![false; w * h];
+        // A straight line 40 pixels long and 2 wide, and a zig-zag crack.
+        for x in 10..50 {
+            on[10 * w + x] = true;
+            on[11 * w + x] = true;
+        }
+        for x in 10..50 {
+            let y = 40 + (x / 4) % 2 * 3;
+            on[y * w + x] = true;
+            on[(y + 1) * w + x] = true;
+            on[(y + 2) * w + x] = true;
+        }
+        let kinds = |footprint: f64| {
+            let map = wall(w, h, footprint);
+            let near = vec![f32::INFINITY; w * h];
+            let label = mask_instances(&on, DefectClass::Crack, &map, &near);
+            (label[10 * w + 30] != 0, label[41 * w + 32] != 0)
+        };
+        // A route view, 25 mm per pixel: the line is 1 m of joint.
+        assert_eq!(kinds(0.025), (false, true));
+        // A close-up, 0.4 mm per pixel: 16 mm, too short for a joint.
+        assert_eq!(kinds(0.0004), (true, true));
+    }
 }

@@ -89,7 +89,9 @@ impl ClassicalSegmenter {
         let on: Vec<bool> = on.iter().zip(&green).map(|(&o, &g)| o && !g).collect();
         let on = remove_small(&on, w, h, p.min_pixels);
         let on = keep_extended(&on, w, h, p.min_extent);
-        drop_straight(&on, w, h, p.straight_extent, p.straight_rms)
+        drop_straight(&on, w, h, |f| {
+            f.is_straight(p.straight_extent, p.straight_rms)
+        })
     }
 }
 
