@@ -77,8 +77,9 @@ impl ClassicalSegmenter {
     pub fn cracks(&self, image: &RgbImage) -> Vec<bool> {
         let p = &self.crack;
         let (w, h) = (image.width() as usize, image.height() as usize);
-        let lum = ridge::normalised_luminance(image, p.background_sigma);
-        let resp = ridge::ridge(&lum, w, h, &p.sigmas, p.beta);
+        let lum = ridge::luminance(image);
+        let norm = ridge::normalised(&lum, w, h, p.background_sigma);
+        let resp = ridge::ridge(&norm, &lum, w, h, &p.sigmas, p.beta);
         let noise = quantile(&resp, p.noise_quantile);
         let (high, low) = (
             p.high.max(p.high_over_noise * noise),

@@ -3,15 +3,17 @@
 
 use crate::raster::gaussian;
 
-/// Luminance (Rec. 601 weights) of an RGB image in `[0, 1]`, divided by its
-/// local mean so that the response measures relative contrast, not exposure.
-pub fn normalised_luminance(rgb: &image::RgbImage, background_sigma: f32) -> Vec<f32> {
-    let (w, h) = (rgb.width() as usize, rgb.height() as usize);
-    let lum: Vec<f32> = rgb
-        .pixels()
+/// Luminance (Rec. 601 weights) of an RGB image in `[0, 1]`.
+pub fn luminance(rgb: &image::RgbImage) -> Vec<f32> {
+    rgb.pixels()
         .map(|p| (0.299 * p[0] as f32 + 0.587 * p[1] as f32 + 0.114 * p[2] as f32) / 255.0)
-        .collect();
-    let mean = gaussian(&lum, w, h, background_sigma);
+        .collect()
+}
+
+/// `lum` divided by its local mean (Gaussian, `background_sigma`), so that the
+/// response measures relative contrast, not exposure.
+pub fn normalised(lum: &[f32], w: usize, h: usize, background_sigma: f32) -> Vec<f32> {
+    let mean = gaussian(lum, w, h, background_sigma);
     lum.iter()
         .zip(&mean)
         .map(|(l, m)| l / m.max(0.02))
@@ -33,26 +35,42 @@ fn eigen2(a: f32, b: f32, c: f32) -> (f32, f32) {
 
 /// How much brighter than a line's centre its dimmer side must be, as a share
 /// of its brighter side: a line is darker than both sides, while the dark side
-/// of a step (an element's edge, a shadow's border) curves like one.
+/// of a step (an element's edge, a shadow's border) curves like one. Judged on
+/// the normalised image and on the image itself: the normalised image dips
+/// beside a step, a false line there alone.
 const SIDE_BALANCE: f32 = 0.3;
 
-/// Ridge response at one scale: positive where the image has a dark line about
-/// `2σ` wide (the across-line curvature λ₂ is large and positive, the along-line
-/// λ₁ small) that is darker than both of its sides, scaled by σ² so that scales
+/// Ridge response at one scale of the normalised luminance `norm`: positive
+/// where it has a dark line about `2σ` wide (the across-line curvature λ₂ is
+/// large and positive, the along-line λ₁ small) that is darker than both of its
+/// sides there and in the luminance `lum` itself, scaled by σ² so that scales
 /// compare.
-pub fn ridge_at_scale(lum: &[f32], w: usize, h: usize, sigma: f32, beta: f32) -> Vec<f32> {
-    let s = gaussian(lum, w, h, sigma);
+pub fn ridge_at_scale(
+    norm: &[f32],
+    lum: &[f32],
+    w: usize,
+    h: usize,
+    sigma: f32,
+    beta: f32,
+) -> Vec<f32> {
+    let s = gaussian(norm, w, h, sigma);
+    let raw = gaussian(lum, w, h, sigma);
     let at = |x: usize, y: usize| s[y * w + x];
-    // The smoothed luminance `reach` pixels either side of (x, y) along (nx, ny).
+    // Whether `img` at (x, y) is darker than both of its points `reach` pixels
+    // away along (nx, ny), and the dimmer of them by SIDE_BALANCE of the other.
     let reach = (2.0 * sigma).max(2.0);
-    let side = |x: usize, y: usize, nx: f32, ny: f32, sign: f32| {
-        let px = (x as f32 + sign * reach * nx)
-            .round()
-            .clamp(0.0, (w - 1) as f32);
-        let py = (y as f32 + sign * reach * ny)
-            .round()
-            .clamp(0.0, (h - 1) as f32);
-        at(px as usize, py as usize)
+    let darker_than_sides = |img: &[f32], x: usize, y: usize, nx: f32, ny: f32| {
+        let side = |sign: f32| {
+            let px = (x as f32 + sign * reach * nx)
+                .round()
+                .clamp(0.0, (w - 1) as f32);
+            let py = (y as f32 + sign * reach * ny)
+                .round()
+                .clamp(0.0, (h - 1) as f32);
+            img[py as usize * w + px as usize] - img[y * w + x]
+        };
+        let (a, b) = (side(1.0), side(-1.0));
+        a.min(b) > 0.0 && a.min(b) >= SIDE_BALANCE * a.max(b)
     };
     let mut out = vec![0.0; w * h];
     for y in 1..h.saturating_sub(1) {
@@ -75,8 +93,7 @@ pub fn ridge_at_scale(lum: &[f32], w: usize, h: usize, sigma: f32, beta: f32) ->
             let norm = nx.hypot(ny);
             if norm > 0.0 {
                 let (nx, ny) = (nx / norm, ny / norm);
-                let (a, b) = (side(x, y, nx, ny, 1.0) - c, side(x, y, nx, ny, -1.0) - c);
-                if a.min(b) < SIDE_BALANCE * a.max(b) {
+                if !darker_than_sides(&s, x, y, nx, ny) || !darker_than_sides(&raw, x, y, nx, ny) {
                     continue;
                 }
             }
@@ -87,11 +104,14 @@ pub fn ridge_at_scale(lum: &[f32], w: usize, h: usize, sigma: f32, beta: f32) ->
     out
 }
 
-/// The largest response over `sigmas`.
-pub fn ridge(lum: &[f32], w: usize, h: usize, sigmas: &[f32], beta: f32) -> Vec<f32> {
+/// The largest response over `sigmas` ([`ridge_at_scale`]).
+pub fn ridge(norm: &[f32], lum: &[f32], w: usize, h: usize, sigmas: &[f32], beta: f32) -> Vec<f32> {
     let mut best = vec![0.0f32; w * h];
     for &sigma in sigmas {
-        for (b, r) in best.iter_mut().zip(ridge_at_scale(lum, w, h, sigma, beta)) {
+        for (b, r) in best
+            .iter_mut()
+            .zip(ridge_at_scale(norm, lum, w, h, sigma, beta))
+        {
             *b = b.max(r);
         }
     }
@@ -111,8 +131,8 @@ mod tests {
             dark[y * w + 20] = 0.5;
             bright[y * w + 20] = 1.5;
         }
-        let rd = ridge(&dark, w, h, &[1.0, 2.0], 0.5);
-        let rb = ridge(&bright, w, h, &[1.0, 2.0], 0.5);
+        let rd = ridge(&dark, &dark, w, h, &[1.0, 2.0], 0.5);
+        let rb = ridge(&bright, &bright, w, h, &[1.0, 2.0], 0.5);
         let (on, off) = (rd[15 * w + 20], rd[15 * w + 5]);
         assert!(on > 0.05 && off < 1e-4, "on {on}, off {off}");
         assert!(rb[15 * w + 20] < 1e-4);
@@ -124,8 +144,16 @@ mod tests {
         let step: Vec<f32> = (0..w * h)
             .map(|p| if p % w < 20 { 0.5 } else { 1.0 })
             .collect();
-        let r = ridge(&step, w, h, &[1.0, 2.0], 0.5);
+        let r = ridge(&step, &step, w, h, &[1.0, 2.0], 0.5);
         let most = r.iter().copied().fold(0.0f32, f32::max);
         assert!(most < 1e-4, "a step responds {most}");
+        // Normalised, the step dips on its dark side: a line, but not in the image.
+        let norm = normalised(&step, w, h, 12.0);
+        let dip = ridge(&norm, &norm, w, h, &[1.0, 2.0], 0.5);
+        let most = dip.iter().copied().fold(0.0f32, f32::max);
+        assert!(most > 1e-3, "the normalised step responds only {most}");
+        let r = ridge(&norm, &step, w, h, &[1.0, 2.0], 0.5);
+        let most = r.iter().copied().fold(0.0f32, f32::max);
+        assert!(most < 1e-4, "a normalised step responds {most}");
     }
 }
