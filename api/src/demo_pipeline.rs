@@ -230,6 +230,7 @@ pub fn run_pipeline(
             ground_truth: Some(&gt),
             backend: &backend,
             segmenter: twinvault_diagnose::segment::Backend::Classical,
+            knowledge: crate::knowledge::KnowledgeBackend::Bm25,
             out: &reports,
             actor: ACTOR,
         };

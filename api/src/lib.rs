@@ -19,6 +19,7 @@ pub mod demo;
 pub mod demo_data;
 pub mod demo_pipeline;
 pub mod diagnosis;
+pub mod knowledge;
 mod output;
 pub mod progress;
 pub mod report;

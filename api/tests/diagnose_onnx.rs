@@ -1,6 +1,7 @@
-//! `twinvault diagnose --segmenter onnx|classical` through the real binary on a
-//! tiny synthetic epoch: the chosen backend segments, the version's job records
-//! it, and a missing runtime or model is a one-line error naming what is missing.
+//! `twinvault diagnose --segmenter onnx|classical` and `--retriever` through the
+//! real binary on a tiny synthetic epoch: the chosen backend segments and the
+//! chosen retriever cites, the version's job records both, and a missing
+//! runtime, model or LanceDB table is a one-line error naming what is missing.
 //!
 //! The ONNX run needs ONNX Runtime (`bash tools/setup.sh` installs it, or set
 //! `ORT_DYLIB_PATH`); without it that test fails with that instruction, as
@@ -203,4 +204,42 @@ fn diagnose_names_what_the_onnx_segmenter_lacks() {
     // Nothing was committed by the failed runs.
     let store = Store::open(&store).unwrap();
     assert_eq!(store.get_ref("b", RefKind::Branch, "main").unwrap(), None);
+}
+
+/// The `retriever` parameter of the job behind main's head, if there is a head.
+fn recorded_retriever(store: &Path) -> Option<String> {
+    let store = Store::open(store).unwrap();
+    let head = store.get_ref("b", RefKind::Branch, "main").unwrap()?;
+    let job = store.version(&head).unwrap().job.unwrap();
+    job.parameters
+        .iter()
+        .find(|p| p.name == "retriever")
+        .map(|p| p.value.clone())
+}
+
+#[test]
+fn diagnose_cites_through_the_retriever_it_is_given() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (store, epoch) = ingested(tmp.path());
+    let out = tmp.path().join("out");
+    let with = |retriever: &str| {
+        let mut args = diagnose(&epoch, &out, None);
+        args.extend(["--retriever".to_string(), retriever.to_string()]);
+        args
+    };
+    // No LanceDB table yet: one line that says how to make one, and no version.
+    let err = one_line_error(&run(&store, &with("lance"), &[]));
+    assert!(err.contains("twinvault ingest kb"), "{err}");
+    assert_eq!(recorded_retriever(&store), None);
+
+    let kb = Path::new(env!("CARGO_MANIFEST_DIR")).join("../diagnose/data/knowledge");
+    let ingest = ["ingest", "kb", kb.to_str().unwrap()];
+    ok(twinvault(&store, &ingest, &[]), "ingest kb");
+    for (flag, name) in [("lance", "minilm-lance"), ("hybrid", "hybrid-rrf")] {
+        let got = ok(run(&store, &with(flag), &[]), flag);
+        assert_eq!(got["retriever"], name);
+        assert_eq!(recorded_retriever(&store).as_deref(), Some(name));
+    }
+    // (This epoch's frames are too small for defects: what each retriever
+    // cites is Table 4's, `twinvault bench diagnose --parts table4`.)
 }

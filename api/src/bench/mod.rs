@@ -68,7 +68,18 @@ pub fn run(cmd: &BenchCommand, out: Output) -> anyhow::Result<()> {
                 .collect::<anyhow::Result<Vec<_>>>()?;
             update::run(*quick, dir.as_deref(), &scenes, out)
         }
-        BenchCommand::Diagnose { cases, parts } => diagnose::run(cases.as_deref(), parts, out),
+        BenchCommand::Diagnose {
+            cases,
+            parts,
+            synthetic_seed,
+        } => diagnose::run(
+            &diagnose::DiagnoseOptions {
+                cases: cases.as_deref(),
+                synthetic_seed: *synthetic_seed,
+            },
+            parts,
+            out,
+        ),
         BenchCommand::Api {
             seconds,
             clients,

@@ -15,7 +15,7 @@ use twinvault_diagnose::DefectClass;
 use twinvault_diagnose::quantify::{Frame, NamedBox, PinholeCamera, WorldMap};
 use twinvault_diagnose::segment::{Backend, Segmenter, segmenter};
 use twinvault_diagnose::synthetic::{
-    ScoredEpoch, TruthDefect, TruthFrame, best_views, detect_segmented, detect_truth,
+    Detection, ScoredEpoch, TruthDefect, TruthFrame, best_views, detect_segmented, detect_truth,
     measurement_errors, track_score,
 };
 use twinvault_ingest::synth::{DefectsFile, Scene, SynthConfig, epoch_dir_name, write_scene};
@@ -93,8 +93,8 @@ fn score(
     let mut out = Vec::with_capacity(scene.len());
     for e in scene {
         // Frames in parallel (each segmenter is single-threaded), in frame order.
-        let per_frame = (e.frames.par_iter())
-            .map(|f| {
+        let per_frame = (e.frames.par_iter().enumerate())
+            .map(|(index, f)| {
                 let tf = TruthFrame {
                     frame: Frame {
                         camera: &f.camera,
@@ -102,6 +102,7 @@ fn score(
                         image: Some(&f.image),
                     },
                     instances: &f.instances,
+                    index,
                     closeup: f.closeup,
                 };
                 Ok(match seg {
@@ -133,14 +134,27 @@ fn score(
 fn source_keys(epochs: &[ScoredEpoch], seconds: f64) -> Value {
     let e = measurement_errors(epochs);
     let t = track_score(epochs);
-    // Detections on a component that lie on no defect, by the kind of frame.
+    // Detections on a component that lie on no defect: where each is, and how
+    // many by the kind of frame.
+    let false_detections: Vec<(f64, &Detection)> = (epochs.iter())
+        .flat_map(|ep| ep.detections.iter().map(move |d| (ep.months, d)))
+        .filter(|(_, d)| d.truth_id == 0 && d.measurement.component.is_some())
+        .collect();
     let false_on = |closeup: bool| {
-        (epochs.iter().flat_map(|ep| &ep.detections))
-            .filter(|d| {
-                d.truth_id == 0 && d.closeup == closeup && d.measurement.component.is_some()
-            })
+        (false_detections.iter())
+            .filter(|(_, d)| d.closeup == closeup)
             .count()
     };
+    let false_list: Vec<Value> = (false_detections.iter())
+        .map(|(months, d)| {
+            let m = &d.measurement;
+            json!({
+                "months": months, "frame": d.frame, "closeup": d.closeup,
+                "class": m.class, "component": m.component, "length_mm": m.length_mm,
+                "pixel_box": m.pixel_box,
+            })
+        })
+        .collect();
     let best: Vec<Value> = (epochs.iter())
         .flat_map(|ep| {
             best_views(ep)
@@ -161,6 +175,7 @@ fn source_keys(epochs: &[ScoredEpoch], seconds: f64) -> Value {
     json!({
         "false_detections_route": false_on(false),
         "false_detections_closeup": false_on(true),
+        "false_detections": false_list,
         "best_views": best,
         "crack_length_error_pct_max": e.crack_length_error_pct_max,
         "crack_width_error_mm_max_closeups": e.crack_width_error_mm_max_closeups,
@@ -186,14 +201,14 @@ fn source_keys(epochs: &[ScoredEpoch], seconds: f64) -> Value {
     })
 }
 
-/// Adds `report["synthetic"]`: the scene, the goals, and per source its keys
-/// (a backend that cannot load says why it is not available).
-pub fn add_keys(report: &mut Value) -> anyhow::Result<()> {
+/// Adds `report["synthetic"]`: the scene (the bridge of `seed`), the goals, and
+/// per source its keys (a backend that cannot load says why it is not available).
+pub fn add_keys(seed: u64, report: &mut Value) -> anyhow::Result<()> {
     let started = Instant::now();
     let tmp = super::scratch_dir("twinvault-bench-synth-", None)?;
     let config = SynthConfig {
         scene: Scene::Bridge,
-        seed: 3,
+        seed,
         views: VIEWS,
         // One close-up per defect site: the spall, then cracks 1, 2, 3.
         closeups: 4,
@@ -253,8 +268,8 @@ pub fn add_keys(report: &mut Value) -> anyhow::Result<()> {
 pub fn summary(r: &Value) -> String {
     let s = &r["synthetic"];
     let mut out = format!(
-        "\nSynthetic bridge, epochs {} (goals: length ≤ {GOAL_LENGTH_PCT} %, close-up width ≤ {GOAL_WIDTH_MM} mm, spall depth ≤ {GOAL_DEPTH_MM} mm, every track correct):",
-        s["epochs"]
+        "\nSynthetic bridge (seed {}), epochs {} (goals: length ≤ {GOAL_LENGTH_PCT} %, close-up width ≤ {GOAL_WIDTH_MM} mm, spall depth ≤ {GOAL_DEPTH_MM} mm, every track correct):",
+        s["seed"], s["epochs"]
     );
     for (name, v) in s["sources"].as_object().into_iter().flatten() {
         if let Some(why) = v.as_str() {

@@ -379,8 +379,10 @@ pub enum BenchCommand {
         #[arg(long, default_value_t = 1.0)]
         iterations_scale: f64,
     },
-    /// Table 4 of the seed: report quality (ROUGE-L, BLEU-4, rating and citation
-    /// accuracy) of the template, retrieval without geometry and the full chain.
+    /// Diagnosis: the seed's Table 4 (ROUGE-L, BLEU-4, rating and citation
+    /// accuracy of the template, retrieval without geometry and the full chain),
+    /// CrackForest cross-validation, measurement and tracks on the synthetic
+    /// bridge, and LanceDB retrieval against exact search.
     Diagnose {
         /// Report cases as JSON Lines (default: the project's, compiled in).
         #[arg(long)]
@@ -392,6 +394,10 @@ pub enum BenchCommand {
             default_value = "table4,crackforest,synthetic,retrieval"
         )]
         parts: Vec<String>,
+        /// The synthetic bridge's seed (3, the scene the goals are stated on;
+        /// any other is a held-out scene).
+        #[arg(long, default_value_t = 3)]
+        synthetic_seed: u64,
     },
     /// The gRPC server on loopback under concurrent clients issuing history queries.
     Api {
@@ -450,6 +456,16 @@ pub enum RetrieverArg {
     Bm25,
     Lance,
     Hybrid,
+}
+
+impl From<RetrieverArg> for crate::knowledge::KnowledgeBackend {
+    fn from(arg: RetrieverArg) -> Self {
+        match arg {
+            RetrieverArg::Bm25 => Self::Bm25,
+            RetrieverArg::Lance => Self::Lance,
+            RetrieverArg::Hybrid => Self::Hybrid,
+        }
+    }
 }
 
 #[derive(Debug, Subcommand)]
@@ -522,6 +538,10 @@ pub struct DiagnoseArgs {
     /// classical | onnx: the segmentation backend the masks come from.
     #[arg(long, default_value = "classical")]
     pub segmenter: String,
+    /// What finds the provisions and cases a report cites: bm25, lance (MiniLM
+    /// cosine from the store's LanceDB table, which `ingest kb` fills) or hybrid.
+    #[arg(long, value_enum, default_value = "bm25")]
+    pub retriever: RetrieverArg,
     /// Folder for diagnosis-DATE.md and diagnosis-DATE.html (created).
     #[arg(long)]
     pub out: PathBuf,

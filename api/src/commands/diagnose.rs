@@ -50,6 +50,7 @@ pub(crate) fn diagnose(
         ground_truth: args.ground_truth.as_deref(),
         backend: &backend,
         segmenter,
+        knowledge: args.retriever.into(),
         out: &args.out,
         actor,
     };
@@ -66,7 +67,7 @@ pub(crate) fn diagnose(
 /// The command's text output: what was found, per defect, and where to look.
 pub(crate) fn diagnosis_text(r: &DiagnoseReport) -> String {
     let mut t = format!(
-        "diagnosed epoch {} of {}: {} frames, {} detections on components ({} off), {} defects\n  segmentation: {}\n  report: {} backend, verified\n",
+        "diagnosed epoch {} of {}: {} frames, {} detections on components ({} off), {} defects\n  segmentation: {}\n  report: {} backend, {} retrieval, verified\n",
         r.epoch,
         r.asset,
         r.frames,
@@ -74,7 +75,8 @@ pub(crate) fn diagnosis_text(r: &DiagnoseReport) -> String {
         r.off_components,
         r.defects.len(),
         r.segmentation,
-        r.report_backend
+        r.report_backend,
+        r.retriever
     );
     for d in &r.defects {
         t.push_str(&format!(

@@ -7,7 +7,7 @@ use anyhow::Context;
 use twinvault_schema::time::{format_unix, parse_instant};
 use twinvault_store::{Role, Store};
 
-use crate::cli::{ConcessionCommand, RetrieverArg, ServeArgs, TokenCommand};
+use crate::cli::{ConcessionCommand, ServeArgs, TokenCommand};
 use crate::output::Output;
 use crate::server;
 
@@ -22,11 +22,7 @@ pub(crate) fn serve(store: Store, args: &ServeArgs, out: Output) -> anyhow::Resu
         .build()
         .context("tokio runtime")?;
     runtime.block_on(async {
-        let knowledge = match args.retriever {
-            RetrieverArg::Bm25 => server::KnowledgeBackend::Bm25,
-            RetrieverArg::Lance => server::KnowledgeBackend::Lance,
-            RetrieverArg::Hybrid => server::KnowledgeBackend::Hybrid,
-        };
+        let knowledge = args.retriever.into();
         let running = server::start_with(store, args.addr, tls, knowledge)
             .await
             .with_context(|| format!("--addr {}", args.addr))?;

@@ -2,7 +2,8 @@
 //! An epoch's images are segmented (the backend `--segmenter` names, classical
 //! by default), each mask measured in
 //! 3-D with the pixel→world map, the defects associated with the asset's
-//! tracks, rated and reported (BM25 retrieval over the knowledge base, verifier
+//! tracks, rated and reported (retrieval over the store's knowledge base by
+//! BM25, MiniLM cosine from LanceDB or both, as `--retriever` says; verifier
 //! on); the epoch's DefectSet, each defect's report inside its measurement, is
 //! committed as a new version on main, and the report written as Markdown and
 //! HTML.
@@ -15,14 +16,14 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 use twinvault_diagnose::DefectClass;
-use twinvault_diagnose::knowledge::KnowledgeBase;
 use twinvault_diagnose::quantify::edges::edge_distance_sq;
 use twinvault_diagnose::quantify::{DefectMeasurement, Frame, quantify_mask};
 use twinvault_diagnose::report::{ImagePart, ReportBackend, diagnose, to_html, to_markdown};
-use twinvault_diagnose::retrieve::Bm25Retriever;
 use twinvault_diagnose::segment::{Backend, segmenter};
 use twinvault_diagnose::track::{Observation, merge_views};
 use twinvault_store::Store;
+
+use crate::knowledge::{self, KnowledgeBackend, store_knowledge};
 
 pub use association::months;
 pub use frames::{EpochFrame, load_frames, scene_components};
@@ -50,6 +51,8 @@ pub struct DiagnoseRequest<'a> {
     pub backend: &'a ReportBackend,
     /// The segmentation backend the masks come from.
     pub segmenter: Backend,
+    /// The retriever that finds the provisions and cases each report cites.
+    pub knowledge: KnowledgeBackend,
     /// Where `diagnosis-DATE.md` and `.html` go.
     pub out: &'a Path,
     pub actor: &'a str,
@@ -81,6 +84,8 @@ pub struct DiagnoseReport {
     pub segmenter: &'static str,
     pub segmentation: &'static str,
     pub report_backend: &'static str,
+    /// The retriever's name (`bm25`, `minilm-lance`, `hybrid-rrf`).
+    pub retriever: &'static str,
     pub frames: usize,
     /// Masks measured on a component (before views of one defect were merged).
     pub detections: usize,
@@ -154,6 +159,9 @@ pub fn diagnose_epoch(
     progress: Progress<'_>,
 ) -> anyhow::Result<DiagnoseReport> {
     let asset = store.asset(req.asset)?;
+    // Before the frames: a retriever that cannot load stops the job at once.
+    let kb = store_knowledge(store)?;
+    let retriever = knowledge::retriever(store, &kb, req.knowledge)?;
     progress("loading the epoch", 0, 1);
     let frames = load_frames(store, req.asset, req.epoch, req.ground_truth)?;
     let components = scene_components(req.ground_truth)?;
@@ -162,8 +170,6 @@ pub fn diagnose_epoch(
     let (merged, into) = merge_views(&observations);
     let assigned = association::associate(&store.tracks(req.asset)?, &merged, req.epoch)?;
 
-    let kb = KnowledgeBase::builtin();
-    let retriever = Bm25Retriever::new(kb);
     let mut diagnosed = Vec::with_capacity(merged.len());
     for (j, a) in assigned.iter().enumerate() {
         progress("rating and reporting", j, merged.len());
@@ -178,7 +184,7 @@ pub fn diagnose_epoch(
             )?),
             ReportBackend::Grounded => None,
         };
-        let report = diagnose(&input, req.backend, kb, &retriever, image.as_ref())?;
+        let report = diagnose(&input, req.backend, &kb, retriever.as_ref(), image.as_ref())?;
         diagnosed.push(records::Diagnosed {
             assigned: a.clone(),
             measurement: m.clone(),
@@ -210,6 +216,7 @@ pub fn diagnose_epoch(
         epoch: req.epoch.to_string(),
         segmenter: req.segmenter.name(),
         segmentation: segmentation_note(req.segmenter),
+        retriever: req.knowledge.name(),
         report_backend: match req.backend {
             ReportBackend::Grounded => "grounded",
             ReportBackend::Chat(_) => "chat",

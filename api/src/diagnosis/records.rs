@@ -178,7 +178,7 @@ pub fn commit(
             parameters: vec![
                 param("segmentation", req.segmenter.name()),
                 param("coordinates", "synthetic ground truth"),
-                param("retriever", "bm25"),
+                param("retriever", req.knowledge.name()),
                 param("report_backend", backend),
                 param("verifier", "on"),
             ],

@@ -11,18 +11,18 @@ use tonic::{Request, Response, Status};
 use twinvault_diagnose::knowledge::{KnowledgeBase, tag_values};
 use twinvault_diagnose::rate::Case;
 use twinvault_diagnose::report::{DefectInput, fused_query};
-use twinvault_diagnose::retrieve::{
-    Bm25Retriever, HybridRetriever, LanceRetriever, MiniLmEmbedder, Query, Retriever, lance_dir,
-    terms,
-};
+use twinvault_diagnose::retrieve::{Query, Retriever, terms};
 use twinvault_schema::api::knowledge_server::Knowledge;
 use twinvault_schema::api::{KnowledgeHit, SearchRequest, SearchResponse};
 use twinvault_schema::record::{DefectClass, KnowledgeDoc};
 use twinvault_store::Store;
 
+pub use crate::knowledge::KnowledgeBackend;
+use crate::knowledge::{self, store_knowledge};
+
 use super::Shared;
 use super::auth::{Action, Caller};
-use super::status::{from_diagnose, from_store, invalid};
+use super::status::{from_diagnose, invalid};
 
 /// Most entries one search returns.
 pub const MAX_K: u32 = 50;
@@ -37,59 +37,15 @@ pub(crate) struct KnowledgeIndex {
     pub blocking: bool,
 }
 
-/// Which retriever answers Knowledge.Search.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum KnowledgeBackend {
-    /// Exact BM25 over the loaded base (the report chain's retriever).
-    #[default]
-    Bm25,
-    /// MiniLM cosine from the store's LanceDB knowledge table.
-    Lance,
-    /// BM25 and the LanceDB cosine fused by reciprocal rank.
-    Hybrid,
-}
-
-/// The MiniLM retriever over the store's LanceDB table, which `ingest kb` fills.
-fn lance_retriever(store: &Store) -> Result<LanceRetriever, Status> {
-    let dir = lance_dir(store.root());
-    let embedder = MiniLmEmbedder::builtin().map_err(from_diagnose)?;
-    LanceRetriever::open(&dir, embedder)
-        .map_err(from_diagnose)?
-        .ok_or_else(|| {
-            Status::failed_precondition(format!(
-                "{}: no LanceDB knowledge table; run `twinvault ingest kb` first",
-                dir.display()
-            ))
-        })
-}
-
 impl KnowledgeIndex {
-    /// The store's ingested documents when there are any, else the bundled base,
-    /// searched by `backend`.
-    pub fn load(store: &Store, backend: KnowledgeBackend) -> Result<Arc<Self>, Status> {
-        let ids = store.knowledge_ids().map_err(from_store)?;
-        let kb = if ids.is_empty() {
-            KnowledgeBase::builtin().clone()
-        } else {
-            let docs = ids
-                .iter()
-                .filter_map(|id| store.knowledge_doc(id).transpose())
-                .collect::<Result<Vec<_>, _>>()
-                .map_err(from_store)?;
-            KnowledgeBase::new(docs).map_err(from_diagnose)?
-        };
-        let retriever: Box<dyn Retriever> = match backend {
-            KnowledgeBackend::Bm25 => Box::new(Bm25Retriever::new(&kb)),
-            KnowledgeBackend::Lance => Box::new(lance_retriever(store)?),
-            KnowledgeBackend::Hybrid => Box::new(HybridRetriever::new(vec![
-                Box::new(Bm25Retriever::new(&kb)),
-                Box::new(lance_retriever(store)?),
-            ])),
-        };
+    /// The store's knowledge ([`store_knowledge`]) searched by `backend`.
+    pub fn load(store: &Store, backend: KnowledgeBackend) -> anyhow::Result<Arc<Self>> {
+        let kb = store_knowledge(store)?;
+        let retriever = knowledge::retriever(store, &kb, backend)?;
         Ok(Arc::new(KnowledgeIndex {
             kb,
             retriever,
-            blocking: backend != KnowledgeBackend::Bm25,
+            blocking: backend.is_dense(),
         }))
     }
 }

@@ -26,7 +26,7 @@ pub use window::Window;
 use crate::DefectClass;
 use crate::raster::{
     LineFit, Mask, STRAIGHT_EXTENT_PX, STRAIGHT_RMS_PX, components, drop_straight,
-    grouped_components, to_bool,
+    grouped_components, link_facing_tips, to_bool,
 };
 
 /// A named axis-aligned box: a component's extent in world coordinates.
@@ -194,6 +194,13 @@ fn touches_border(pixel_box: [usize; 4], width: usize, height: usize) -> bool {
 /// pixels inside the joint's own dark line.
 pub const CRACK_GAP_PX: f32 = 16.0;
 
+/// Crack pieces whose tips face each other (within [`CRACK_LINK_ANGLE_DEG`])
+/// across at most this gap on the surface (metres) are one crack: one that
+/// crosses a 5 mm joint at a slant loses more of itself there than
+/// [`CRACK_GAP_PX`] spans (bridge seed 5: 26 pixels at 0.4 mm per pixel).
+pub const CRACK_LINK_M: f64 = 0.016;
+pub const CRACK_LINK_ANGLE_DEG: f64 = 30.0;
+
 /// A feature straight to within [`STRAIGHT_RMS_PX`] that runs this far on the
 /// surface (metres) is a formwork joint or a groove, however few pixels it
 /// spans: a route view sees a panel's joint, 1.2 m, as 50 pixels, while a
@@ -218,7 +225,7 @@ fn is_joint(fit: &LineFit, map: &WorldMap) -> bool {
 /// The instances of a mask of `class` in a frame with world map `map` (`near`:
 /// its [`edges::edge_distance_sq`], computed once per frame), rows first: each 8-connected component one, except that crack pixels on the
 /// geometry's edges and joints ([`is_joint`]) go, and crack fragments within
-/// [`CRACK_GAP_PX`] are one; instances along the geometry's own edges are not
+/// [`CRACK_GAP_PX`], or whose tips face across [`CRACK_LINK_M`], are one; instances along the geometry's own edges are not
 /// defects ([`edges`]).
 pub fn mask_instances(on: &[bool], class: DefectClass, map: &WorldMap, near: &[f32]) -> Vec<u32> {
     let (w, h) = (map.width, map.height);
@@ -227,7 +234,13 @@ pub fn mask_instances(on: &[bool], class: DefectClass, map: &WorldMap, near: &[f
             // A joint that ran into an edge is straight once the edge's line is gone.
             let on = edges::off_edges(on, near);
             let on = drop_straight(&on, w, h, |f| is_joint(f, map));
-            grouped_components(&on, w, h, CRACK_GAP_PX).0
+            let (label, n) = grouped_components(&on, w, h, CRACK_GAP_PX);
+            let on_surface = |a: usize, b: usize| {
+                map.valid[a]
+                    && map.valid[b]
+                    && camera::norm(camera::sub(map.points[a], map.points[b])) <= CRACK_LINK_M
+            };
+            link_facing_tips(&label, n, w, CRACK_LINK_ANGLE_DEG, on_surface).0
         }
         _ => components(on, w, h).0,
     };
@@ -416,5 +429,32 @@ mod tests {
         assert_eq!(kinds(0.025), (false, true));
         // A close-up, 0.4 mm per pixel: 16 mm, too short for a joint.
         assert_eq!(kinds(0.0004), (true, true));
+    }
+
+    #[test]
+    fn a_crack_broken_where_it_crosses_a_joint_is_one_crack_in_a_close_up() {
+        let (w, h) = (160, 120);
+        // A crack 3 pixels wide at a slant, wandering 3 pixels either way, its
+        // pixels gone for 30 pixels along it: as where it crosses a joint's band.
+        let on: Vec<bool> = (0..w * h)
+            .map(|p| {
+                let (x, y) = ((p % w) as f64, (p / w) as f64);
+                let t = 0.8 * x + 0.6 * y;
+                let off = (-0.6 * x + 0.8 * y - 20.0 - 3.0 * (t / 6.0).sin()).abs();
+                off <= 1.0 && (10.0..140.0).contains(&t) && !(70.0..100.0).contains(&t)
+            })
+            .collect();
+        let instances = |footprint: f64| {
+            let map = wall(w, h, footprint);
+            let near = vec![f32::INFINITY; w * h];
+            let label = mask_instances(&on, DefectClass::Crack, &map, &near);
+            let ids: std::collections::BTreeSet<u32> =
+                label.into_iter().filter(|&l| l != 0).collect();
+            ids.len()
+        };
+        // 0.4 mm per pixel: a 12 mm gap, one crack across it.
+        assert_eq!(instances(0.0004), 1);
+        // 2 mm per pixel: 60 mm apart on the surface, two cracks.
+        assert_eq!(instances(0.002), 2);
     }
 }

@@ -56,6 +56,8 @@ impl From<&twinvault_ingest::synth::DefectRecord> for TruthDefect {
 pub struct Detection {
     /// The instance most of its pixels lie on; 0 when most lie on none.
     pub truth_id: u16,
+    /// The frame's number in its epoch ([`TruthFrame::index`]).
+    pub frame: usize,
     /// Whether the frame is a close-up aimed at a defect site.
     pub closeup: bool,
     pub measurement: DefectMeasurement,
@@ -75,6 +77,8 @@ pub struct TruthFrame<'a> {
     pub frame: Frame<'a>,
     /// Instance id per pixel, rows first, 0 = no defect.
     pub instances: &'a [u32],
+    /// The frame's number in its epoch, so a detection can be found again.
+    pub index: usize,
     pub closeup: bool,
 }
 
@@ -97,6 +101,7 @@ pub fn detect_truth<C: ComponentLookup + ?Sized>(
         .into_iter()
         .map(|m| Detection {
             truth_id: m.instance as u16,
+            frame: f.index,
             closeup: f.closeup,
             measurement: m,
         })
@@ -139,6 +144,7 @@ pub fn detect_segmented<C: ComponentLookup + ?Sized>(
         for m in quantify_instances(&label, &|_| Some(class), &|_| None, f.frame, components_of) {
             out.push(Detection {
                 truth_id: owners.get(&m.instance).copied().unwrap_or(0),
+                frame: f.index,
                 closeup: f.closeup,
                 measurement: m,
             });

@@ -108,6 +108,7 @@ pub fn truth_epoch(month: u32) -> ScoredEpoch {
         let tf = TruthFrame {
             frame,
             instances: &f.instances,
+            index: i,
             closeup: i >= VIEWS,
         };
         detections.extend(detect_truth(tf, &truth, boxes.as_slice()));

@@ -1,7 +1,17 @@
 //! Raster helpers shared by segmentation, evaluation and measurement: masks,
-//! Gaussian smoothing, the exact Euclidean distance transform, connected components.
+//! Gaussian smoothing, the exact Euclidean distance transform, connected
+//! components, and the straight lines among them ([`lines`]).
 
 use image::GrayImage;
+
+mod lines;
+mod links;
+
+pub use lines::{
+    FRAGMENT_MIN_PX, LineFit, STRAIGHT_EXTENT_PX, STRAIGHT_RMS_PX, drop_straight, line_fits,
+    merge_colinear,
+};
+pub use links::link_facing_tips;
 
 /// A defect mask: one byte per pixel, 255 = defect, 0 = background.
 pub type Mask = GrayImage;
@@ -160,6 +170,51 @@ pub fn grouped_components(on: &[bool], w: usize, h: usize, gap: f32) -> (Vec<u32
     (label, n)
 }
 
+/// Disjoint sets of the labels `0..=n` (union-find); a set's root is always
+/// its lowest label, so a relabelling does not depend on the order of joins.
+struct LabelSets {
+    parent: Vec<usize>,
+}
+
+impl LabelSets {
+    fn new(n: u32) -> Self {
+        LabelSets {
+            parent: (0..=n as usize).collect(),
+        }
+    }
+
+    fn root(&mut self, mut i: usize) -> usize {
+        while self.parent[i] != i {
+            self.parent[i] = self.parent[self.parent[i]];
+            i = self.parent[i];
+        }
+        i
+    }
+
+    fn join(&mut self, i: usize, j: usize) {
+        let (a, b) = (self.root(i), self.root(j));
+        self.parent[a.max(b)] = a.min(b);
+    }
+
+    /// `label` with each set under one label, numbered from 1 in the order of
+    /// the sets' lowest labels; and how many there are.
+    fn relabel(mut self, label: &[u32]) -> (Vec<u32>, u32) {
+        let n = self.parent.len() - 1;
+        let mut renumber = vec![0u32; n + 1];
+        let mut next = 0;
+        for i in 1..=n {
+            let r = self.root(i);
+            renumber[i] = if r == i {
+                next += 1;
+                next
+            } else {
+                renumber[r]
+            };
+        }
+        (label.iter().map(|&l| renumber[l as usize]).collect(), next)
+    }
+}
+
 /// `on` with its holes filled: background regions that do not reach the
 /// image's edge (4-connected, so a diagonal gap in a ring does not open it).
 pub fn fill_holes(on: &[bool], w: usize, h: usize) -> Vec<bool> {
@@ -216,98 +271,19 @@ pub fn remove_small(on: &[bool], w: usize, h: usize, min_pixels: usize) -> Vec<b
         .collect()
 }
 
-/// A component this long (pixels along its main axis) or longer whose pixels
-/// lie within this RMS (pixels) of one line is a straight feature (a formwork
-/// joint, a drip groove, an edge), not a crack: a 4-pixel band has an RMS of 1.15.
-pub const STRAIGHT_EXTENT_PX: f32 = 60.0;
-pub const STRAIGHT_RMS_PX: f32 = 1.2;
-
-/// A component's pixels fitted by one line (their main axis): the length along
-/// it, the RMS distance across it (pixels), and the two pixels farthest along
-/// it either way (rows-first indices).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct LineFit {
-    pub extent: f32,
-    pub across_rms: f32,
-    pub ends: [usize; 2],
-}
-
-impl LineFit {
-    /// At least `extent` long with its pixels within `rms` of the axis.
-    pub fn is_straight(&self, extent: f32, rms: f32) -> bool {
-        self.extent >= extent && self.across_rms <= rms
-    }
-}
-
-/// Each component's [`LineFit`] (`label`, `n` as from [`components`]; index 0,
-/// the background, is a zero fit).
-pub fn line_fits(label: &[u32], n: u32, w: usize) -> Vec<LineFit> {
-    // Per component: count, sums of x, y, x², y², xy (pixel moments).
-    let mut m = vec![[0.0f64; 6]; n as usize + 1];
-    let xy = |p: usize| ((p % w) as f64, (p / w) as f64);
-    for (p, &l) in label.iter().enumerate().filter(|(_, l)| **l != 0) {
-        let (x, y) = xy(p);
-        let s = &mut m[l as usize];
-        for (k, v) in [1.0, x, y, x * x, y * y, x * y].into_iter().enumerate() {
-            s[k] += v;
-        }
-    }
-    // Per component: centre, main axis, and the variances along and across it.
-    let axes: Vec<([f64; 2], [f64; 2], f64, f64)> = m
-        .iter()
-        .map(|s| {
-            let c = s[0].max(1.0);
-            let (mx, my) = (s[1] / c, s[2] / c);
-            let (sxx, syy, sxy) = (s[3] / c - mx * mx, s[4] / c - my * my, s[5] / c - mx * my);
-            // The covariance's eigenvalues, and the larger one's eigenvector.
-            let (half, d) = (
-                0.5 * (sxx + syy),
-                (0.25 * (sxx - syy).powi(2) + sxy * sxy).sqrt(),
-            );
-            let (along, across) = (half + d, (half - d).max(0.0));
-            let dir = if sxy != 0.0 {
-                [sxy, along - sxx]
-            } else if sxx >= syy {
-                [1.0, 0.0]
-            } else {
-                [0.0, 1.0]
-            };
-            let len = dir[0].hypot(dir[1]);
-            ([mx, my], [dir[0] / len, dir[1] / len], along, across)
-        })
-        .collect();
-    let mut ends = vec![[(f64::INFINITY, 0usize), (f64::NEG_INFINITY, 0usize)]; n as usize + 1];
-    for (p, &l) in label.iter().enumerate().filter(|(_, l)| **l != 0) {
-        let ((x, y), (c, dir, ..)) = (xy(p), axes[l as usize]);
-        let t = (x - c[0]) * dir[0] + (y - c[1]) * dir[1];
-        let e = &mut ends[l as usize];
-        if t < e[0].0 {
-            e[0] = (t, p);
-        }
-        if t > e[1].0 {
-            e[1] = (t, p);
-        }
-    }
-    (axes.iter().zip(&ends))
-        .map(|(&(_, _, along, across), e)| LineFit {
-            // A uniform segment of length L has variance L²/12 along it.
-            extent: (12.0 * along).sqrt() as f32,
-            across_rms: across.sqrt() as f32,
-            ends: [e[0].1, e[1].1],
+/// A `w × h` mask of the pixels within `half` of the segments `(x0, y0, x1, y1)`.
+#[cfg(test)]
+fn segment_mask(w: usize, h: usize, half: f64, segs: &[(f64, f64, f64, f64)]) -> Vec<bool> {
+    (0..w * h)
+        .map(|p| {
+            let (x, y) = ((p % w) as f64, (p / w) as f64);
+            segs.iter().any(|&(x0, y0, x1, y1)| {
+                let (dx, dy) = (x1 - x0, y1 - y0);
+                let t = (((x - x0) * dx + (y - y0) * dy) / (dx * dx + dy * dy)).clamp(0.0, 1.0);
+                (x - x0 - t * dx).hypot(y - y0 - t * dy) <= half
+            })
         })
         .collect()
-}
-
-/// `on` without the components whose [`LineFit`] `straight` holds for.
-pub fn drop_straight(
-    on: &[bool],
-    w: usize,
-    h: usize,
-    straight: impl Fn(&LineFit) -> bool,
-) -> Vec<bool> {
-    let (label, n) = components(on, w, h);
-    let gone: Vec<bool> = line_fits(&label, n, w).iter().map(straight).collect();
-    label.iter().map(|&l| l != 0 && !gone[l as usize]).collect()
 }
 
 #[cfg(test)]
@@ -354,44 +330,6 @@ mod tests {
         let (label, n) = grouped_components(&on, w, h, 100.0);
         assert_eq!(n, 1);
         assert!(label.iter().zip(&on).all(|(&l, &o)| (l == 1) == o));
-    }
-
-    #[test]
-    fn a_line_fit_finds_a_slanted_band_and_its_ends() {
-        let (w, h) = (40, 30);
-        // A band 2 pixels thick from (2, 3) to (31, 22): slope 19/29.
-        let on: Vec<bool> = (0..w * h)
-            .map(|p| {
-                let (x, y) = ((p % w) as f64, (p / w) as f64);
-                let off = (y - 3.0) - (x - 2.0) * 19.0 / 29.0;
-                (2.0..=31.0).contains(&x) && (0.0..2.0).contains(&off)
-            })
-            .collect();
-        let (label, n) = components(&on, w, h);
-        assert_eq!(n, 1);
-        let fit = line_fits(&label, n, w)[1];
-        let length = 29.0f32.hypot(19.0);
-        assert!(
-            (fit.extent - length).abs() < 2.0,
-            "{fit:?} against {length}"
-        );
-        assert!(fit.across_rms < 1.0, "{fit:?}");
-        let ends: Vec<(usize, usize)> = fit.ends.iter().map(|&p| (p % w, p / w)).collect();
-        assert!(
-            ends.iter().any(|&(x, _)| x == 2) && ends.iter().any(|&(x, _)| x == 31),
-            "{ends:?}"
-        );
-        assert!(fit.is_straight(30.0, 1.2) && !fit.is_straight(40.0, 1.2));
-        // Bent into an L, the same pixels are no longer one line.
-        let mut bent = on.clone();
-        (0..w * h).for_each(|p| bent[p] |= p % w == 31 && p / w < 22);
-        let (label, n) = components(&bent, w, h);
-        assert!(!line_fits(&label, n, w)[1].is_straight(30.0, 1.2));
-        assert!(
-            drop_straight(&on, w, h, |f| f.is_straight(30.0, 1.2))
-                .iter()
-                .all(|&b| !b)
-        );
     }
 
     #[test]
