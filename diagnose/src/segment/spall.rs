@@ -101,31 +101,64 @@ pub fn spalls(image: &RgbImage, p: &SpallParams) -> Vec<bool> {
     }
     // Fracture that reads smooth in patches is still inside the spall, and its
     // deepest point is often there.
-    let blobs = keep_blobs(&fill_holes(&cand, w, h), w, h, p);
-    rough_inside(&blobs, &raw, w, h, 3.0 * p.sigma, p.min_interior_share)
+    spall_blobs(&fill_holes(&cand, w, h), &raw, w, h, p)
 }
 
-/// Keeps the blobs of `blobs` whose interior (pixels farther than `inset`
-/// from outside the blob) exists and has a share of at least `min_share`
-/// marked in `cues`.
-fn rough_inside(
-    blobs: &[bool],
-    cues: &[bool],
-    w: usize,
-    h: usize,
-    inset: f32,
-    min_share: f32,
-) -> Vec<bool> {
+/// A blob's pixel count, box (x0, y0, x1, y1 inclusive), interior pixels and
+/// interior pixels where the cues hold.
+#[derive(Clone, Copy)]
+struct BlobStats {
+    size: usize,
+    bbox: [usize; 4],
+    inner: usize,
+    marked: usize,
+}
+
+impl BlobStats {
+    const EMPTY: BlobStats = BlobStats {
+        size: 0,
+        bbox: [usize::MAX, usize::MAX, 0, 0],
+        inner: 0,
+        marked: 0,
+    };
+
+    fn boxed(&self) -> usize {
+        (self.bbox[2].saturating_sub(self.bbox[0]) + 1)
+            * (self.bbox[3].saturating_sub(self.bbox[1]) + 1)
+    }
+}
+
+/// The blobs of `blobs` that are spalls: large enough, filling enough of their
+/// box, and with an interior (pixels farther than 3σ from outside the blob)
+/// whose share marked in `cues` is at least `min_interior_share`.
+fn spall_blobs(blobs: &[bool], cues: &[bool], w: usize, h: usize, p: &SpallParams) -> Vec<bool> {
     let outside: Vec<bool> = blobs.iter().map(|&b| !b).collect();
     let depth = distance_sq(&outside, w, h);
+    let inset = 3.0 * p.sigma;
     let (label, n) = components(blobs, w, h);
-    let (mut inner, mut marked) = (vec![0usize; n as usize + 1], vec![0usize; n as usize + 1]);
-    for i in (0..w * h).filter(|&i| label[i] != 0 && depth[i] > inset * inset) {
-        inner[label[i] as usize] += 1;
-        marked[label[i] as usize] += usize::from(cues[i]);
+    let mut stats = vec![BlobStats::EMPTY; n as usize + 1];
+    for (i, &l) in label.iter().enumerate().filter(|(_, l)| **l != 0) {
+        let (b, (x, y)) = (&mut stats[l as usize], (i % w, i / w));
+        b.size += 1;
+        b.bbox = [
+            b.bbox[0].min(x),
+            b.bbox[1].min(y),
+            b.bbox[2].max(x),
+            b.bbox[3].max(y),
+        ];
+        if depth[i] > inset * inset {
+            b.inner += 1;
+            b.marked += usize::from(cues[i]);
+        }
     }
-    let keep: Vec<bool> = (0..=n as usize)
-        .map(|l| inner[l] > 0 && marked[l] as f32 >= min_share * inner[l] as f32)
+    let min_size = (p.min_fraction * (w * h) as f32).ceil() as usize;
+    let keep: Vec<bool> = (stats.iter())
+        .map(|b| {
+            b.size >= min_size
+                && b.size as f32 >= p.min_fill * b.boxed() as f32
+                && b.inner > 0
+                && b.marked as f32 >= p.min_interior_share * b.inner as f32
+        })
         .collect();
     label.iter().map(|&l| l != 0 && keep[l as usize]).collect()
 }
@@ -170,28 +203,6 @@ fn candidates(image: &RgbImage, p: &SpallParams, coarse: bool) -> Vec<bool> {
             (rough > p.texture_ratio && colour) || (coarse && rough > p.rough_alone && !green)
         })
         .collect()
-}
-
-/// Keeps the components that are large enough and fill enough of their box.
-fn keep_blobs(on: &[bool], w: usize, h: usize, p: &SpallParams) -> Vec<bool> {
-    let (label, n) = components(on, w, h);
-    let mut size = vec![0usize; n as usize + 1];
-    let mut bbox = vec![[usize::MAX, usize::MAX, 0, 0]; n as usize + 1];
-    for (i, &l) in label.iter().enumerate() {
-        size[l as usize] += 1;
-        let b = &mut bbox[l as usize];
-        let (x, y) = (i % w, i / w);
-        *b = [b[0].min(x), b[1].min(y), b[2].max(x), b[3].max(y)];
-    }
-    let min_size = (p.min_fraction * (w * h) as f32).ceil() as usize;
-    let keep: Vec<bool> = (0..=n as usize)
-        .map(|l| {
-            let b = bbox[l];
-            let boxed = (b[2].saturating_sub(b[0]) + 1) * (b[3].saturating_sub(b[1]) + 1);
-            l != 0 && size[l] >= min_size && size[l] as f32 >= p.min_fill * boxed as f32
-        })
-        .collect();
-    label.iter().map(|&l| keep[l as usize]).collect()
 }
 
 /// The class masks of `image` from its crack pixels: spalls found by the
