@@ -538,8 +538,9 @@ pub struct DiagnoseArgs {
     /// classical | onnx: the segmentation backend the masks come from.
     #[arg(long, default_value = "classical")]
     pub segmenter: String,
-    /// What finds the provisions and cases a report cites: bm25, lance (MiniLM
-    /// cosine from the store's LanceDB table, which `ingest kb` fills) or hybrid.
+    /// What finds the provisions and cases a report cites, among the store's
+    /// ingested documents (else the bundled base): bm25, lance (MiniLM cosine
+    /// from the store's LanceDB table, which `ingest kb` fills) or hybrid.
     #[arg(long, value_enum, default_value = "bm25")]
     pub retriever: RetrieverArg,
     /// Folder for diagnosis-DATE.md and diagnosis-DATE.html (created).

@@ -17,6 +17,9 @@ pub const FRAGMENT_MIN_PX: f32 = 12.0;
 /// own direction, however far apart: a joint that the segmenter sees only in
 /// pieces, where its band is too wide for the ridge filter.
 const COLINEAR_SIN: f32 = 0.1;
+/// The most pieces [`merge_colinear`] pairs up, longest first: a mask with
+/// more straight bits than this is texture, not a few joints.
+const MAX_PIECES: usize = 2000;
 
 /// A set of pixels' moments: count and sums of x, y, x², y², xy.
 #[derive(Clone, Copy, Debug, Default)]
@@ -120,9 +123,13 @@ pub fn line_fits(label: &[u32], n: u32, w: usize) -> Vec<LineFit> {
 pub fn merge_colinear(label: &[u32], n: u32, w: usize) -> (Vec<u32>, u32) {
     let fits = line_fits(label, n, w);
     let mut m = moments(label, n, w);
-    let pieces: Vec<usize> = (1..=n as usize)
+    let mut pieces: Vec<usize> = (1..=n as usize)
         .filter(|&i| fits[i].is_straight(FRAGMENT_MIN_PX, STRAIGHT_RMS_PX))
         .collect();
+    // Pairs cost quadratic time and memory: only the longest pieces pair up.
+    pieces.sort_by(|&a, &b| fits[b].extent.total_cmp(&fits[a].extent).then(a.cmp(&b)));
+    pieces.truncate(MAX_PIECES);
+    pieces.sort_unstable();
     let centre = |i: usize| m[i].axis().0;
     let mut pairs: Vec<(f64, usize, usize)> = (pieces.iter().enumerate())
         .flat_map(|(k, &i)| pieces[k + 1..].iter().map(move |&j| (i, j)))
