@@ -9,26 +9,20 @@ const TIP_RADIUS_PX: f64 = 24.0;
 /// A piece shorter than this (pixels) is too short for its tips to point.
 const TIP_MIN_EXTENT_PX: f32 = 24.0;
 
-/// A piece's tip: its pixel (rows-first index and position) and the unit
-/// direction pointing out of the piece there.
-struct Tip {
-    label: usize,
-    pixel: usize,
-    at: [f64; 2],
-    out: [f64; 2],
+/// A piece's tip: its label, its pixel (rows-first index and position) and
+/// the unit direction pointing out of the piece there.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Tip {
+    pub label: usize,
+    pub pixel: usize,
+    pub at: [f64; 2],
+    pub out: [f64; 2],
 }
 
-/// `label` (with `n` components) with the pieces joined whose tips face each
-/// other: each tip's outward direction within `max_angle_deg` of the line to
-/// the other tip, and `near(a, b)` true for the two tips' pixels (the caller's
-/// gap, in pixels or on the surface). Labels are renumbered from 1.
-pub fn link_facing_tips(
-    label: &[u32],
-    n: u32,
-    w: usize,
-    max_angle_deg: f64,
-    near: impl Fn(usize, usize) -> bool,
-) -> (Vec<u32>, u32) {
+/// The two tips of each piece of `label` (with `n` components) at least
+/// [`TIP_MIN_EXTENT_PX`] long: the ends of its main axis, each pointing the
+/// way the piece's pixels within [`TIP_RADIUS_PX`] of it run out.
+pub fn tips(label: &[u32], n: u32, w: usize) -> Vec<Tip> {
     let fits = line_fits(label, n, w);
     let xy = |p: usize| [(p % w) as f64, (p / w) as f64];
     let dist = |a: [f64; 2], b: [f64; 2]| (b[0] - a[0]).hypot(b[1] - a[1]);
@@ -46,7 +40,7 @@ pub fn link_facing_tips(
             }
         }
     }
-    let tips: Vec<Tip> = (1..=n as usize)
+    (1..=n as usize)
         .filter(|&l| long(l))
         .flat_map(|l| (0..2).map(move |k| (l, k)))
         .map(|(l, k)| {
@@ -62,7 +56,22 @@ pub fn link_facing_tips(
                 out: [s * dir[0], s * dir[1]],
             }
         })
-        .collect();
+        .collect()
+}
+
+/// `label` (with `n` components) with the pieces joined whose tips face each
+/// other: each tip's outward direction within `max_angle_deg` of the line to
+/// the other tip, and `near(a, b)` true for the two tips' pixels (the caller's
+/// gap, in pixels or on the surface). Labels are renumbered from 1.
+pub fn link_facing_tips(
+    label: &[u32],
+    n: u32,
+    w: usize,
+    max_angle_deg: f64,
+    near: impl Fn(usize, usize) -> bool,
+) -> (Vec<u32>, u32) {
+    let tips = tips(label, n, w);
+    let dist = |a: [f64; 2], b: [f64; 2]| (b[0] - a[0]).hypot(b[1] - a[1]);
     let min_cos = max_angle_deg.to_radians().cos();
     let mut sets = LabelSets::new(n);
     for (k, a) in tips.iter().enumerate() {

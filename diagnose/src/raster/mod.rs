@@ -11,7 +11,7 @@ pub use lines::{
     FRAGMENT_MIN_PX, LineFit, STRAIGHT_EXTENT_PX, STRAIGHT_RMS_PX, drop_straight, line_fits,
     merge_colinear,
 };
-pub use links::link_facing_tips;
+pub use links::{Tip, link_facing_tips, tips};
 
 /// A defect mask: one byte per pixel, 255 = defect, 0 = background.
 pub type Mask = GrayImage;

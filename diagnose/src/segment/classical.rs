@@ -30,6 +30,10 @@ pub struct CrackParams {
     pub noise_quantile: f32,
     pub high_over_noise: f32,
     pub low_over_noise: f32,
+    /// A crack's tip is followed past the hysteresis (at most `tip_steps`
+    /// pixels) while its response stays above this factor times the noise.
+    pub tip_over_noise: f32,
+    pub tip_steps: usize,
     /// Components smaller than this (pixels) are noise.
     pub min_pixels: usize,
     /// Components whose longest bounding-box side is shorter than this are not lines.
@@ -54,6 +58,8 @@ impl Default for CrackParams {
             noise_quantile: 0.9,
             high_over_noise: 2.0,
             low_over_noise: 1.0,
+            tip_over_noise: 1.0,
+            tip_steps: 80,
             min_pixels: 40,
             min_extent: 20,
             straight_extent: crate::raster::STRAIGHT_EXTENT_PX,
@@ -86,6 +92,7 @@ impl ClassicalSegmenter {
             p.low.max(p.low_over_noise * noise),
         );
         let on = hysteresis(&resp, w, h, high, low);
+        let on = super::tips::follow_tips(&on, &resp, w, h, p.tip_over_noise * noise, p.tip_steps);
         let green = vegetation(image, p.green_ratio);
         let on: Vec<bool> = on.iter().zip(&green).map(|(&o, &g)| o && !g).collect();
         let on = remove_small(&on, w, h, p.min_pixels);

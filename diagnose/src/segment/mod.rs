@@ -8,6 +8,7 @@ mod manifest;
 mod onnx;
 pub mod ridge;
 pub mod spall;
+mod tips;
 
 use std::path::{Path, PathBuf};
 
