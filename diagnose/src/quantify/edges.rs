@@ -36,7 +36,7 @@ fn breaks(back: V3, fwd: V3) -> bool {
 }
 
 /// Pixels on a silhouette or a crease of `map`, rows first: a valid pixel
-/// beside an invalid one, or where [`breaks`] holds along its row or column.
+/// beside an invalid one, or where `breaks` holds along its row or column.
 pub fn geometric_edges(map: &WorldMap) -> Vec<bool> {
     let (w, h) = (map.width, map.height);
     let mut edge = vec![false; w * h];

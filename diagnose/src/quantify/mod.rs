@@ -225,7 +225,7 @@ fn is_joint(fit: &LineFit, map: &WorldMap) -> bool {
 /// The instances of a mask of `class` in a frame with world map `map` (`near`:
 /// its [`edges::edge_distance_sq`], computed once per frame), rows first: each
 /// 8-connected component one, except that crack pixels on the geometry's edges
-/// and joints ([`is_joint`]) go, and crack fragments within [`CRACK_GAP_PX`],
+/// and joints (`is_joint`) go, and crack fragments within [`CRACK_GAP_PX`],
 /// or whose tips face across [`CRACK_LINK_M`], are one; instances along the
 /// geometry's own edges are not defects ([`edges`]).
 pub fn mask_instances(on: &[bool], class: DefectClass, map: &WorldMap, near: &[f32]) -> Vec<u32> {

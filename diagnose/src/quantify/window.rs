@@ -24,7 +24,7 @@ pub struct Window {
 }
 
 impl Window {
-    /// `pixel_box` (x0, y0, x1, y1, exclusive) grown by [`MARGIN`] and kept
+    /// `pixel_box` (x0, y0, x1, y1, exclusive) grown by `MARGIN` and kept
     /// inside a `width × height` frame.
     pub fn around(pixel_box: [usize; 4], width: usize, height: usize) -> Self {
         let (x0, y0) = (

@@ -119,7 +119,7 @@ pub fn line_fits(label: &[u32], n: u32, w: usize) -> Vec<LineFit> {
 /// long, straight to [`STRAIGHT_RMS_PX`]) that lie on one line under one
 /// label, numbered from 1 in the order of their lowest old label. Pieces join
 /// nearest first, and only while the joined pixels stay straight along a line
-/// within [`COLINEAR_SIN`] of each part's own: two parallel dashed lines stay two.
+/// within `COLINEAR_SIN` of each part's own: two parallel dashed lines stay two.
 pub fn merge_colinear(label: &[u32], n: u32, w: usize) -> (Vec<u32>, u32) {
     let fits = line_fits(label, n, w);
     let mut m = moments(label, n, w);

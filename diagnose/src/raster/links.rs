@@ -20,8 +20,8 @@ pub struct Tip {
 }
 
 /// The two tips of each piece of `label` (with `n` components) at least
-/// [`TIP_MIN_EXTENT_PX`] long: the ends of its main axis, each pointing the
-/// way the piece's pixels within [`TIP_RADIUS_PX`] of it run out.
+/// `TIP_MIN_EXTENT_PX` long: the ends of its main axis, each pointing the
+/// way the piece's pixels within `TIP_RADIUS_PX` of it run out.
 pub fn tips(label: &[u32], n: u32, w: usize) -> Vec<Tip> {
     let fits = line_fits(label, n, w);
     let xy = |p: usize| [(p % w) as f64, (p / w) as f64];

@@ -1,7 +1,7 @@
 //! Raster helpers shared by segmentation, evaluation and measurement: masks,
 //! Gaussian smoothing, the exact Euclidean distance transform, connected
-//! components, the straight lines among them ([`lines`]) and the pieces whose
-//! tips face each other ([`links`]).
+//! components, the straight lines among them (`lines`) and the pieces whose
+//! tips face each other (`links`).
 
 use image::GrayImage;
 
