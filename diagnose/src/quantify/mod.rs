@@ -211,15 +211,15 @@ pub const JOINT_MIN_LENGTH_M: f64 = 0.3;
 /// and long in pixels ([`STRAIGHT_EXTENT_PX`]) or on the surface
 /// ([`JOINT_MIN_LENGTH_M`], between its ends' world points).
 fn is_joint(fit: &LineFit, map: &WorldMap) -> bool {
-    let on_surface = || match (map.valid[fit.ends[0]], map.valid[fit.ends[1]]) {
-        (true, true) => camera::norm(camera::sub(
-            map.points[fit.ends[1]],
-            map.points[fit.ends[0]],
-        )),
-        _ => 0.0,
-    };
+    let on_surface = || surface_distance(map, fit.ends[0], fit.ends[1]).unwrap_or(0.0);
     fit.across_rms <= STRAIGHT_RMS_PX
         && (fit.extent >= STRAIGHT_EXTENT_PX || on_surface() >= JOINT_MIN_LENGTH_M)
+}
+
+/// The world distance (metres) between pixels `a` and `b` of `map`, when both
+/// have a world point.
+fn surface_distance(map: &WorldMap, a: usize, b: usize) -> Option<f64> {
+    (map.valid[a] && map.valid[b]).then(|| camera::norm(camera::sub(map.points[b], map.points[a])))
 }
 
 /// The instances of a mask of `class` in a frame with world map `map` (`near`:
@@ -236,11 +236,7 @@ pub fn mask_instances(on: &[bool], class: DefectClass, map: &WorldMap, near: &[f
             let on = edges::off_edges(on, near);
             let on = drop_straight(&on, w, h, |f| is_joint(f, map));
             let (label, n) = grouped_components(&on, w, h, CRACK_GAP_PX);
-            let on_surface = |a: usize, b: usize| {
-                map.valid[a]
-                    && map.valid[b]
-                    && camera::norm(camera::sub(map.points[a], map.points[b])) <= CRACK_LINK_M
-            };
+            let on_surface = |a, b| surface_distance(map, a, b).is_some_and(|d| d <= CRACK_LINK_M);
             link_facing_tips(&label, n, w, CRACK_LINK_ANGLE_DEG, on_surface).0
         }
         _ => components(on, w, h).0,

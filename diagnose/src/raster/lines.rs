@@ -90,9 +90,14 @@ impl LineFit {
 /// Each component's [`LineFit`] (`label`, `n` as from [`components`]; index 0,
 /// the background, is a zero fit).
 pub fn line_fits(label: &[u32], n: u32, w: usize) -> Vec<LineFit> {
-    let axes: Vec<_> = moments(label, n, w).iter().map(Moments::axis).collect();
+    fits_of(label, w, &moments(label, n, w))
+}
+
+/// [`line_fits`] from the labels' moments `m` (as [`moments`] gives them).
+fn fits_of(label: &[u32], w: usize, m: &[Moments]) -> Vec<LineFit> {
+    let axes: Vec<_> = m.iter().map(Moments::axis).collect();
     let xy = |p: usize| ((p % w) as f64, (p / w) as f64);
-    let mut ends = vec![[(f64::INFINITY, 0usize), (f64::NEG_INFINITY, 0usize)]; n as usize + 1];
+    let mut ends = vec![[(f64::INFINITY, 0usize), (f64::NEG_INFINITY, 0usize)]; m.len()];
     for (p, &l) in label.iter().enumerate().filter(|(_, l)| **l != 0) {
         let ((x, y), (c, dir, ..)) = (xy(p), axes[l as usize]);
         let t = (x - c[0]) * dir[0] + (y - c[1]) * dir[1];
@@ -121,8 +126,8 @@ pub fn line_fits(label: &[u32], n: u32, w: usize) -> Vec<LineFit> {
 /// nearest first, and only while the joined pixels stay straight along a line
 /// within `COLINEAR_SIN` of each part's own: two parallel dashed lines stay two.
 pub fn merge_colinear(label: &[u32], n: u32, w: usize) -> (Vec<u32>, u32) {
-    let fits = line_fits(label, n, w);
     let mut m = moments(label, n, w);
+    let fits = fits_of(label, w, &m);
     let mut pieces: Vec<usize> = (1..=n as usize)
         .filter(|&i| fits[i].is_straight(FRAGMENT_MIN_PX, STRAIGHT_RMS_PX))
         .collect();
@@ -130,11 +135,11 @@ pub fn merge_colinear(label: &[u32], n: u32, w: usize) -> (Vec<u32>, u32) {
     pieces.sort_by(|&a, &b| fits[b].extent.total_cmp(&fits[a].extent).then(a.cmp(&b)));
     pieces.truncate(MAX_PIECES);
     pieces.sort_unstable();
-    let centre = |i: usize| m[i].axis().0;
+    let centres: Vec<[f64; 2]> = m.iter().map(|m| m.axis().0).collect();
     let mut pairs: Vec<(f64, usize, usize)> = (pieces.iter().enumerate())
         .flat_map(|(k, &i)| pieces[k + 1..].iter().map(move |&j| (i, j)))
         .map(|(i, j)| {
-            let (a, b) = (centre(i), centre(j));
+            let (a, b) = (centres[i], centres[j]);
             ((b[0] - a[0]).hypot(b[1] - a[1]), i, j)
         })
         .collect();
