@@ -15,7 +15,7 @@ use crate::field::{
 use crate::freq::{EnhanceConfig, ImageF32, SaliencyConfig, enhance, histogram_equalize, saliency};
 use crate::mesh::{keep_seen_triangles, marching_cubes};
 use crate::stereo::planar::{PlanarConfig, densify};
-use crate::stereo::{StereoConfig, StereoDepth, StereoView, cross_check, plane_sweep};
+use crate::stereo::{StereoConfig, StereoDepth, StereoView, box_blur, cross_check, plane_sweep};
 
 /// Which of the seed's contributions run, and their parameters.
 #[derive(Clone, Debug, PartialEq)]
@@ -171,6 +171,12 @@ pub fn prepare_views(inputs: &[InputView], options: &ReconstructOptions) -> Vec<
         } else {
             inputs.iter().map(|v| v.image.luminance()).collect()
         };
+        let r = options.stereo.blur_radius;
+        let lumas: Vec<Vec<f32>> = views
+            .iter()
+            .zip(lumas)
+            .map(|(v, l)| box_blur(&l, v.camera.width, v.camera.height, r))
+            .collect();
         let planar = options.planar_fill.then_some(&options.planar);
         add_stereo_depths(
             &mut views,

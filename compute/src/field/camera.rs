@@ -68,9 +68,7 @@ impl PinholeCamera {
         let d = [p[0] - c[0], p[1] - c[1], p[2] - c[2]];
         let m = &self.c2w;
         // The rotation's transpose takes world offsets into camera axes.
-        let cam: Vec<f64> = (0..3)
-            .map(|k| m[0][k] * d[0] + m[1][k] * d[1] + m[2][k] * d[2])
-            .collect();
+        let cam = [0, 1, 2].map(|k| m[0][k] * d[0] + m[1][k] * d[1] + m[2][k] * d[2]);
         (cam[2] > 1e-9).then(|| {
             (
                 self.fx * cam[0] / cam[2] + self.cx,

@@ -19,6 +19,13 @@ const REFINE: usize = 16;
 /// Parameters of the sweep.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StereoConfig {
+    /// The reconstruction box-blurs the images by this radius, pixels, before
+    /// matching and before the planar fill segments them: concrete's texture
+    /// is a few per cent at half-metre scale, under the sensor noise of one
+    /// pixel. Full-size bridge, 5 views: 2 067 matches and F1@10cm 0.154
+    /// unblurred with `min_std` 0.01; blurred by 3 with `min_std` 0.002, 4 876
+    /// matches and 0.206 (tunnel 0.421 → 0.484, at about 25 s more).
+    pub blur_radius: usize,
     /// Every `lattice`-th pixel in each direction gets a depth.
     pub lattice: usize,
     /// Depth hypotheses, spaced evenly in inverse depth.
@@ -53,12 +60,13 @@ pub struct StereoConfig {
 impl Default for StereoConfig {
     fn default() -> Self {
         Self {
+            blur_radius: 3,
             lattice: 4,
             hypotheses: 128,
             patch_radius: 3,
             patch_step: 2,
             min_ncc: 0.85,
-            min_std: 0.01,
+            min_std: 0.002,
             best_neighbours: 2,
             near: 0.3,
             cross_check: 0.02,
@@ -286,6 +294,27 @@ fn ncc(a: &[f32], mean_a: f32, std_a: f32, b: &[f32]) -> f32 {
         .map(|(x, y)| (x - mean_a) * (y - mean_b))
         .sum::<f32>()
         / (n * std_a * std_b)
+}
+
+/// `luma` (`w × h`) averaged over the (2r+1)² box around each pixel, clipped
+/// at the image's edges.
+pub fn box_blur(luma: &[f32], w: usize, h: usize, r: usize) -> Vec<f32> {
+    if r == 0 {
+        return luma.to_vec();
+    }
+    let mut out = vec![0f32; w * h];
+    for y in 0..h {
+        for x in 0..w {
+            let (y0, y1) = (y.saturating_sub(r), (y + r).min(h - 1));
+            let (x0, x1) = (x.saturating_sub(r), (x + r).min(w - 1));
+            let mut sum = 0.0;
+            for yy in y0..=y1 {
+                sum += luma[yy * w + x0..=yy * w + x1].iter().sum::<f32>();
+            }
+            out[y * w + x] = sum / ((y1 - y0 + 1) * (x1 - x0 + 1)) as f32;
+        }
+    }
+    out
 }
 
 /// The luminance at image point `(u, v)` (pixel centres at +0.5), if inside.

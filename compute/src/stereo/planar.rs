@@ -8,7 +8,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::StereoDepth;
+use super::{StereoDepth, box_blur};
 use crate::field::{PinholeCamera, Ray};
 use crate::mesh::{find, union};
 
@@ -384,25 +384,6 @@ fn image_spread(camera: &PinholeCamera, matches: &[&StereoDepth], inliers: &[usi
     let det = sxx * syy - sxy * sxy;
     let small = half_trace - (half_trace * half_trace - det).max(0.0).sqrt();
     small.max(0.0).sqrt() as f32
-}
-
-fn box_blur(luma: &[f32], w: usize, h: usize, r: usize) -> Vec<f32> {
-    if r == 0 {
-        return luma.to_vec();
-    }
-    let mut out = vec![0f32; w * h];
-    for y in 0..h {
-        for x in 0..w {
-            let (y0, y1) = (y.saturating_sub(r), (y + r).min(h - 1));
-            let (x0, x1) = (x.saturating_sub(r), (x + r).min(w - 1));
-            let mut sum = 0.0;
-            for yy in y0..=y1 {
-                sum += luma[yy * w + x0..=yy * w + x1].iter().sum::<f32>();
-            }
-            out[y * w + x] = sum / ((y1 - y0 + 1) * (x1 - x0 + 1)) as f32;
-        }
-    }
-    out
 }
 
 fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {

@@ -100,3 +100,51 @@ fn texture_along_the_epipolar_line_alone_is_not_matched_when_the_best_must_be_un
         "{unique} unique matches of {ambiguous}"
     );
 }
+
+/// Half-metre texture of about 1 % of the luminance, under per-pixel noise
+/// of about 0.6 % (uniform ±1 %): concrete as the synthetic scenes render it.
+fn faint(x: f32, y: f32) -> f32 {
+    0.45 + 0.006 * ((12.6 * x).sin() * (12.6 * y).sin()) + 0.006 * (9.0 * x + 5.0 * y).sin()
+}
+
+/// Good matches (within 1 %) of the middle view on `faint` with sensor noise,
+/// the images blurred by `blur_radius` first, as the reconstruction does.
+fn good_matches_under_noise(blur_radius: usize) -> usize {
+    let cams = [camera_at(-0.4), camera_at(0.0), camera_at(0.4)];
+    let renders: Vec<(Vec<f32>, Vec<f32>)> = cams.iter().map(|c| render(c, &faint)).collect();
+    let lumas: Vec<Vec<f32>> = renders
+        .iter()
+        .enumerate()
+        .map(|(i, (l, _))| {
+            let noisy: Vec<f32> = l
+                .iter()
+                .enumerate()
+                .map(|(p, v)| v + 0.02 * (((p + 977 * i) * 7919 % 101) as f32 / 101.0 - 0.5))
+                .collect();
+            box_blur(&noisy, cams[i].width, cams[i].height, blur_radius)
+        })
+        .collect();
+    let views: Vec<StereoView<'_>> = cams
+        .iter()
+        .zip(&lumas)
+        .map(|(camera, luma)| StereoView { camera, luma })
+        .collect();
+    let range = |_: usize, _: &crate::field::Ray| Some((0.5f32, 30.0f32));
+    let truth = &renders[1].1;
+    plane_sweep(&views, 1, &range, &StereoConfig::default())
+        .iter()
+        .filter(|m| {
+            truth[m.pixel] > 0.0 && (m.distance - truth[m.pixel]).abs() < 0.01 * truth[m.pixel]
+        })
+        .count()
+}
+
+#[test]
+fn blurring_before_the_sweep_matches_faint_texture_under_sensor_noise() {
+    let raw = good_matches_under_noise(0);
+    let blurred = good_matches_under_noise(StereoConfig::default().blur_radius);
+    assert!(
+        blurred > raw + raw / 2 + 10,
+        "good matches: {blurred} blurred, {raw} unblurred"
+    );
+}
