@@ -166,6 +166,8 @@ impl Stage<'_> {
             }
             if let Some(keep) = self.trainable {
                 first.retain_voxels(keep);
+            }
+            if self.trainable.is_some() || self.config.background_fixed {
                 first.background.fill(0.0);
             }
             adam.step(field, &mut background.data, first);

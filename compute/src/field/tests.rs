@@ -192,12 +192,8 @@ fn camera_looking_along_x(centre: [f64; 3], size: usize) -> PinholeCamera {
     }
 }
 
-/// Three views of a striped wall at x = 0, one metre ahead: only a surface
-/// there explains all three (a background map cannot, as each view sees a
-/// stripe in a different direction).
-#[test]
-fn training_grows_density_where_the_views_agree_on_a_surface() {
-    let size = 24;
+/// Three views of a striped wall at x = 0, one metre ahead.
+fn striped_wall_views(size: usize) -> Vec<TrainView> {
     let stripe = |y: f32, z: f32| {
         if ((y * 4.0).floor() as i32 + (z * 4.0).floor() as i32) % 2 == 0 {
             [0.9, 0.2, 0.1]
@@ -205,7 +201,7 @@ fn training_grows_density_where_the_views_agree_on_a_surface() {
             [0.1, 0.3, 0.9]
         }
     };
-    let views: Vec<TrainView> = [[-1.0, 0.0, 0.0], [-1.0, 0.3, 0.1], [-1.0, -0.3, -0.1]]
+    [[-1.0, 0.0, 0.0], [-1.0, 0.3, 0.1], [-1.0, -0.3, -0.1]]
         .iter()
         .map(|&c| {
             let camera = camera_looking_along_x(c, size);
@@ -228,7 +224,15 @@ fn training_grows_density_where_the_views_agree_on_a_surface() {
                 depth_prior: Vec::new(),
             }
         })
-        .collect();
+        .collect()
+}
+
+/// Only a surface at the wall explains all three views (a background map
+/// cannot, as each view sees a stripe in a different direction).
+#[test]
+fn training_grows_density_where_the_views_agree_on_a_surface() {
+    let size = 24;
+    let views = striped_wall_views(size);
     let mut config = TrainConfig {
         bounds: [[-0.5, -1.0, -1.0], [0.6, 1.0, 1.0]],
         ..TrainConfig::default()
@@ -263,6 +267,40 @@ fn training_grows_density_where_the_views_agree_on_a_surface() {
     );
     assert!(out.opacity > 0.8, "opacity {}", out.opacity);
     assert!((out.depth - 1.0).abs() < 0.15, "depth {}", out.depth);
+}
+
+/// A known background colour (Blender's white) stays as given when fixed;
+/// learned, it drifts towards the colours seen past the field.
+#[test]
+fn a_fixed_background_keeps_its_colour_and_a_learned_one_drifts() {
+    let views = striped_wall_views(16);
+    let mut config = TrainConfig {
+        bounds: [[-0.5, -1.0, -1.0], [0.6, 1.0, 1.0]],
+        background_init: Some([0.99, 0.99, 0.99]),
+        background_fixed: true,
+        ..TrainConfig::default()
+    };
+    for stage in [&mut config.coarse, &mut config.fine] {
+        *stage = StageConfig {
+            voxel_size: 0.1,
+            iterations: 10,
+            rays_per_batch: 256,
+            ..*stage
+        };
+    }
+    let start = Background::uniform(32, 16, [0.99, 0.99, 0.99]);
+    let fixed = train(&views, &config, None, &mut |_| {}).unwrap();
+    assert_eq!(fixed.background, start);
+    config.background_fixed = false;
+    let learned = train(&views, &config, None, &mut |_| {}).unwrap();
+    let drift = learned
+        .background
+        .data
+        .iter()
+        .zip(&start.data)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0f32, f32::max);
+    assert!(drift > 0.1, "the learned background moved {drift}");
 }
 
 #[test]

@@ -91,6 +91,10 @@ pub struct TrainConfig {
     /// grey). Images composited on a known colour (Blender's white) give it
     /// here, or directions no training view saw stay grey in novel views.
     pub background_init: Option<[f32; 3]>,
+    /// The background stays at `background_init`: for images composited on
+    /// a known colour, where a learned background paints the object's own
+    /// colours into the directions seen past it.
+    pub background_fixed: bool,
     pub near: f32,
     pub seed: u64,
 }
@@ -148,6 +152,7 @@ impl Default for TrainConfig {
             min_covisible_views: 2,
             alpha_init: 1e-4,
             background_init: None,
+            background_fixed: false,
             near: 0.2,
             seed: 0,
         }

@@ -266,8 +266,8 @@ pub(super) struct TrainedCell {
     psnr_db: f64,
 }
 
-/// Trains `method` on `train` inside `roi` (the background starting at
-/// `background`, grey when `None`) and renders `held_out` (the training views
+/// Trains `method` on `train` inside `roi` (the background fixed at a known
+/// `background`, or learned from grey when `None`) and renders `held_out` (the training views
 /// when empty) for PSNR; the mesh (GLB) and the first held-out view (rendered
 /// beside the real one, PNG) are written under `artefacts`.
 pub(super) fn train_cell(
@@ -283,6 +283,7 @@ pub(super) fn train_cell(
         .ok_or_else(|| anyhow::anyhow!("{} is not one of the project's methods", method.name()))?;
     options.train.bounds = roi;
     options.train.background_init = background;
+    options.train.background_fixed = background.is_some();
     if table.quick {
         options.train.coarse.iterations /= 4;
         options.train.fine.iterations /= 4;
