@@ -67,6 +67,8 @@ pub struct RayGradient {
     /// front of a known surface.
     pub front: f32,
     pub front_cutoff: f32,
+    /// ∂L/∂opacity: the share of the light the ray stops before the background.
+    pub opacity: f32,
     /// Weight of Mip-NeRF 360's distortion loss, Σᵢⱼ wᵢwⱼ|tᵢ − tⱼ| + ⅓Σ wᵢ²δ:
     /// it gathers a ray's weight into one short interval, a surface, where a
     /// textureless wall would otherwise be fitted by fog spread along the ray.
@@ -191,6 +193,8 @@ pub fn backward_ray(
     // The free-space term's value is 1 per sample before the cutoff, 0 after
     // and 0 for the background, so its suffix starts at zero.
     let mut front_suffix = 0f32;
+    // Opacity composites 1 per sample and 0 for the background.
+    let mut opacity_suffix = 0f32;
     for (k, s) in scratch.samples.iter().enumerate().rev() {
         let values = [s.colour[0], s.colour[1], s.colour[2], s.colour[3], s.t];
         let keep = s.transmittance * (1.0 - s.alpha);
@@ -201,6 +205,9 @@ pub fn backward_ray(
         let in_front = if s.t < grad.front_cutoff { 1.0 } else { 0.0 };
         if grad.front != 0.0 {
             d_sigma += delta * grad.front * (keep * in_front - front_suffix);
+        }
+        if grad.opacity != 0.0 {
+            d_sigma += delta * grad.opacity * (keep - opacity_suffix);
         }
         for c in 0..VALUES {
             d_sigma += delta * g[c] * (keep * values[c] - suffix[c]);
@@ -218,6 +225,7 @@ pub fn backward_ray(
         }
         suffix[4] += w * s.t;
         front_suffix += w * in_front;
+        opacity_suffix += w;
         grads.add_corners(&s.corners, &d_raw);
     }
 }

@@ -216,6 +216,8 @@ impl Stage<'_> {
             g.front = c.free_space_weight * scale;
             g.front_cutoff = t - c.front_margin;
         }
+        // The gradient of carve · opacity².
+        g.opacity = 2.0 * carve_weight(c, view.rgb[p]) * out.opacity * scale;
         (g, err)
     }
 
@@ -266,5 +268,21 @@ impl Stage<'_> {
     fn locate(&self, pixel: usize) -> (usize, usize) {
         let v = self.offsets.partition_point(|&o| o <= pixel) - 1;
         (v, pixel - self.offsets[v])
+    }
+}
+
+/// The weight of opacity² on a ray whose pixel is `rgb`: the carving weight
+/// where the background is fixed and the pixel is its colour, else 0.
+pub(super) fn carve_weight(config: &TrainConfig, rgb: [f32; 3]) -> f32 {
+    let shows_background = config.background_fixed
+        && config.background_init.is_some_and(|bg| {
+            rgb.iter()
+                .zip(bg)
+                .all(|(v, b)| (v - b).abs() <= config.background_match)
+        });
+    if shows_background {
+        config.background_carve
+    } else {
+        0.0
     }
 }

@@ -36,7 +36,7 @@ fn loss(f: &VoxelField, bg: &Background, ray: &Ray, s: &RenderSettings, g: &RayG
     for c in 0..3 {
         l += g.rgb[c] * o.rgb[c];
     }
-    l + g.aux * o.aux + g.depth * o.depth
+    l + g.aux * o.aux + g.depth * o.depth + g.opacity * o.opacity
 }
 
 #[test]
@@ -47,6 +47,7 @@ fn analytic_gradients_match_finite_differences() {
         rgb: [0.7, -0.4, 0.2],
         aux: 0.5,
         depth: 0.3,
+        opacity: -0.6,
         ..RayGradient::default()
     };
     let mut scratch = RayScratch::default();
@@ -317,4 +318,35 @@ fn the_fast_paths_give_the_exact_values() {
         field.interpolate_density(&c),
         field.interpolate(&c)[DENSITY]
     );
+}
+
+/// Only rays whose pixel is the fixed background's colour are carved.
+#[test]
+fn carving_applies_to_background_pixels_of_a_fixed_background_only() {
+    let white = [0.99f32; 3];
+    let config = TrainConfig {
+        background_init: Some(white),
+        background_fixed: true,
+        ..TrainConfig::default()
+    };
+    let weight = |c: &TrainConfig, rgb| super::stage::carve_weight(c, rgb);
+    assert_eq!(
+        weight(&config, [0.98, 0.99, 0.975]),
+        config.background_carve
+    );
+    assert_eq!(
+        weight(&config, [0.99, 0.99, 0.9]),
+        0.0,
+        "a pale object pixel"
+    );
+    let learned = TrainConfig {
+        background_fixed: false,
+        ..config.clone()
+    };
+    assert_eq!(weight(&learned, white), 0.0, "a learned background");
+    let off = TrainConfig {
+        background_carve: 0.0,
+        ..config
+    };
+    assert_eq!(weight(&off, white), 0.0);
 }

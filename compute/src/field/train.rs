@@ -95,6 +95,13 @@ pub struct TrainConfig {
     /// a known colour, where a learned background paints the object's own
     /// colours into the directions seen past it.
     pub background_fixed: bool,
+    /// With a fixed background, weight of opacity² on the rays whose pixel is
+    /// that background's colour (every channel within
+    /// `background_match`): they saw nothing, so the field must be empty
+    /// along them, which carves the space around the object as a visual
+    /// hull does (0 switches it off).
+    pub background_carve: f32,
+    pub background_match: f32,
     pub near: f32,
     pub seed: u64,
 }
@@ -153,6 +160,9 @@ impl Default for TrainConfig {
             alpha_init: 1e-4,
             background_init: None,
             background_fixed: false,
+            // Full-size lego, 8 views: validation PSNR 15.19 -> 16.77 dB at 1.
+            background_carve: 1.0,
+            background_match: 0.02,
             near: 0.2,
             seed: 0,
         }
