@@ -87,6 +87,35 @@ impl PinholeCamera {
     }
 }
 
+/// A camera between `a` and `b` (`u` = 0 is `a`, 1 is `b`): its centre on
+/// the segment between theirs, its forward and down axes blended and made
+/// orthonormal again, `a`'s intrinsics. The unseen viewpoints that RegNeRF
+/// regularises lie here, where novel views of a route are asked for.
+pub fn camera_between(a: &PinholeCamera, b: &PinholeCamera, u: f64) -> PinholeCamera {
+    let axis = |c: &PinholeCamera, k: usize| [c.c2w[0][k], c.c2w[1][k], c.c2w[2][k]];
+    let lerp = |p: [f64; 3], q: [f64; 3]| [0, 1, 2].map(|i| p[i] + u * (q[i] - p[i]));
+    let unit = |v: [f64; 3]| {
+        let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt().max(1e-12);
+        v.map(|x| x / n)
+    };
+    let forward = unit(lerp(axis(a, 2), axis(b, 2)));
+    let down = lerp(axis(a, 1), axis(b, 1));
+    let along = (0..3).map(|i| down[i] * forward[i]).sum::<f64>();
+    let down = unit([0, 1, 2].map(|i| down[i] - along * forward[i]));
+    // Right = down × forward keeps the frame right-handed (OpenCV axes).
+    let right = [
+        down[1] * forward[2] - down[2] * forward[1],
+        down[2] * forward[0] - down[0] * forward[2],
+        down[0] * forward[1] - down[1] * forward[0],
+    ];
+    let centre = lerp(a.centre(), b.centre());
+    let mut c2w = a.c2w;
+    for r in 0..3 {
+        c2w[r] = [right[r], down[r], forward[r], centre[r]];
+    }
+    PinholeCamera { c2w, ..*a }
+}
+
 /// A test camera at `centre` looking along +y (image right +x, down −z),
 /// principal point at the image centre.
 #[cfg(test)]
@@ -131,6 +160,39 @@ mod tests {
             height: 80,
             c2w,
         }
+    }
+
+    #[test]
+    fn a_camera_between_two_starts_and_ends_at_them_and_stays_a_rotation() {
+        let a = facing_y([0.0, 0.0, 1.0], 100.0, 40, 30);
+        let mut b = identity_camera();
+        b.c2w[0][3] = 4.0;
+        for (u, want) in [(0.0, a.c2w), (1.0, b.c2w)] {
+            let c = camera_between(&a, &b, u);
+            for (row, want_row) in c.c2w.iter().zip(want).take(3) {
+                for (x, y) in row.iter().zip(want_row) {
+                    assert!((x - y).abs() < 1e-9, "u {u}: {:?}", c.c2w);
+                }
+            }
+        }
+        let mid = camera_between(&a, &b, 0.5);
+        assert_eq!(mid.centre(), [2.0, 0.0, 0.5]);
+        let col = |k: usize| [0, 1, 2].map(|r| mid.c2w[r][k]);
+        let dot = |p: [f64; 3], q: [f64; 3]| p[0] * q[0] + p[1] * q[1] + p[2] * q[2];
+        for (i, j) in [(0, 1), (0, 2), (1, 2)] {
+            assert!(dot(col(i), col(j)).abs() < 1e-9);
+        }
+        for k in 0..3 {
+            assert!((dot(col(k), col(k)) - 1.0).abs() < 1e-9);
+        }
+        // Right-handed: right × down = forward.
+        let (r, d, f) = (col(0), col(1), col(2));
+        let cross = [
+            r[1] * d[2] - r[2] * d[1],
+            r[2] * d[0] - r[0] * d[2],
+            r[0] * d[1] - r[1] * d[0],
+        ];
+        assert!(dot(cross, f) > 0.999);
     }
 
     #[test]

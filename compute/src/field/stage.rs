@@ -10,6 +10,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use super::background::Background;
+use super::camera::{PinholeCamera, camera_between};
 use super::grad::{GradBuf, SparseAdam};
 use super::grid::VoxelField;
 use super::occupancy::Occupancy;
@@ -19,6 +20,18 @@ use super::render::{RayGradient, RayOutput, RayScratch, RenderSettings, backward
 use super::smooth::patch_smoothness;
 use super::train::{StageConfig, TrainConfig, TrainError, TrainProgress, TrainView, settings_for};
 use crate::freq::RaySampler;
+
+/// A pixel patch whose rendered depth is smoothed: from a training view
+/// (`view`) or from a virtual camera between two.
+struct SmoothPatch {
+    camera: PinholeCamera,
+    view: Option<usize>,
+    /// Top-left pixel.
+    corner: (usize, usize),
+    /// Stratified jitter of the patch's samples.
+    offset: f32,
+    weight: f32,
+}
 
 pub(super) struct Stage<'a> {
     pub views: &'a [TrainView],
@@ -60,12 +73,25 @@ impl Stage<'_> {
             stage.lr_colour,
         );
         let mut mse = 0.0;
-        let smoothing = self.config.patch_smoothness > 0.0
-            && self.config.patches_per_batch > 0
-            && self
-                .views
-                .iter()
-                .all(|v| v.camera.width.min(v.camera.height) >= self.config.patch_size);
+        let k = self.config.patch_size;
+        let patches_fit = self
+            .views
+            .iter()
+            .all(|v| v.camera.width.min(v.camera.height) >= k);
+        let smoothing =
+            self.config.patch_smoothness > 0.0 && self.config.patches_per_batch > 0 && patches_fit;
+        let weight = self.config.patch_smoothness / self.config.patches_per_batch.max(1) as f32;
+        // Virtual cameras lie between two training views that look the same way.
+        let partners = partner_views(self.views);
+        let with_partners: Vec<usize> = (0..self.views.len())
+            .filter(|&v| !partners[v].is_empty())
+            .collect();
+        let virtual_smoothing = self.config.virtual_patch_smoothness > 0.0
+            && self.config.virtual_patches_per_batch > 0
+            && !with_partners.is_empty()
+            && patches_fit;
+        let virtual_weight = self.config.virtual_patch_smoothness
+            / self.config.virtual_patches_per_batch.max(1) as f32;
         for it in 0..stage.iterations {
             if self.cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
                 return Err(TrainError::Cancelled);
@@ -111,35 +137,55 @@ impl Stage<'_> {
                     err
                 })
                 .collect();
+            // The training views' patches, then the virtual cameras'.
+            let mut patches: Vec<SmoothPatch> = Vec::new();
+            let corner = |c: &PinholeCamera, rng: &mut ChaCha8Rng| {
+                (
+                    rng.gen_range(0..=c.width - k),
+                    rng.gen_range(0..=c.height - k),
+                )
+            };
             if smoothing {
-                let patches: Vec<(usize, usize, usize, f32)> = (0..self.config.patches_per_batch)
-                    .map(|_| {
-                        let v = rng.gen_range(0..self.views.len());
-                        let c = &self.views[v].camera;
-                        let k = self.config.patch_size;
-                        (
-                            v,
-                            rng.gen_range(0..=c.width - k),
-                            rng.gen_range(0..=c.height - k),
-                            rng.gen_range(0.0..1.0),
-                        )
-                    })
-                    .collect();
+                for _ in 0..self.config.patches_per_batch {
+                    let v = rng.gen_range(0..self.views.len());
+                    let c = self.views[v].camera;
+                    let xy = corner(&c, rng);
+                    patches.push(SmoothPatch {
+                        camera: c,
+                        view: Some(v),
+                        corner: xy,
+                        offset: rng.gen_range(0.0..1.0),
+                        weight,
+                    });
+                }
+            }
+            if virtual_smoothing {
+                for _ in 0..self.config.virtual_patches_per_batch {
+                    let a = with_partners[rng.gen_range(0..with_partners.len())];
+                    let b = partners[a][rng.gen_range(0..partners[a].len())];
+                    let u = rng.gen_range(0.0..1.0);
+                    let c = camera_between(&self.views[a].camera, &self.views[b].camera, u);
+                    let xy = corner(&c, rng);
+                    patches.push(SmoothPatch {
+                        camera: c,
+                        view: None,
+                        corner: xy,
+                        offset: rng.gen_range(0.0..1.0),
+                        weight: virtual_weight,
+                    });
+                }
+            }
+            if !patches.is_empty() {
                 let chunk = patches.len().div_ceil(threads);
                 bufs.par_iter_mut()
                     .zip(patches.par_chunks(chunk))
                     .for_each(|(buf, ps)| {
-                        let k = self.config.patch_size;
                         let mut scratches: Vec<RayScratch> =
                             (0..k * k).map(|_| RayScratch::default()).collect();
-                        for &(v, x0, y0, offset) in ps {
+                        for patch in ps {
                             self.patch_step(
-                                field_ref,
-                                bg_ref,
-                                occupancy,
-                                &settings,
-                                (v, x0, y0),
-                                offset,
+                                (field_ref, bg_ref, occupancy, &settings),
+                                patch,
                                 scale,
                                 &mut scratches,
                                 buf,
@@ -221,25 +267,26 @@ impl Stage<'_> {
         (g, err)
     }
 
-    /// Renders one `patch_size²` pixel patch of view `v` from `(x0, y0)`
-    /// (one of `scratches` per pixel), and adds its rays' photometric
-    /// gradients and the patch's depth smoothness to `buf`.
-    #[allow(clippy::too_many_arguments)]
+    /// Renders one patch (one of `scratches` per pixel) and adds its depth
+    /// smoothness to `buf`. A training view's patch also adds its rays'
+    /// photometric gradients and finds its edges in the image; a virtual
+    /// camera's finds them in the rendered luminance.
     fn patch_step(
         &self,
-        field: &VoxelField,
-        background: &Background,
-        occupancy: Option<&Occupancy>,
-        settings: &RenderSettings,
-        (v, x0, y0): (usize, usize, usize),
-        offset: f32,
+        (field, background, occupancy, settings): (
+            &VoxelField,
+            &Background,
+            Option<&Occupancy>,
+            &RenderSettings,
+        ),
+        patch: &SmoothPatch,
         scale: f32,
         scratches: &mut [RayScratch],
         buf: &mut GradBuf,
     ) {
+        let (cam, (x0, y0), offset) = (&patch.camera, patch.corner, patch.offset);
+        let view = patch.view.map(|v| &self.views[v]);
         let k = self.config.patch_size;
-        let view = &self.views[v];
-        let cam = &view.camera;
         let mut rays = Vec::with_capacity(k * k);
         let (mut inv, mut luma) = (Vec::with_capacity(k * k), Vec::with_capacity(k * k));
         for (n, scratch) in scratches.iter_mut().enumerate() {
@@ -251,11 +298,20 @@ impl Stage<'_> {
             );
             let cos = cam.depth_cosine(&ray) as f32;
             inv.push(1.0 / (out.depth * cos).max(1e-3));
-            luma.push(view.aux[p]);
-            rays.push((self.ray_gradient(&out, view, p, scale, None).0, cos));
+            let g = match view {
+                Some(view) => {
+                    luma.push(view.aux[p]);
+                    self.ray_gradient(&out, view, p, scale, None).0
+                }
+                None => {
+                    luma.push(out.aux);
+                    RayGradient::default()
+                }
+            };
+            rays.push((g, cos));
         }
-        let weight = self.config.patch_smoothness / self.config.patches_per_batch as f32;
-        let (_, d_inv) = patch_smoothness(&inv, &luma, k, weight, self.config.patch_edge_sigma);
+        let (_, d_inv) =
+            patch_smoothness(&inv, &luma, k, patch.weight, self.config.patch_edge_sigma);
         for (n, scratch) in scratches.iter().enumerate() {
             let (mut g, cos) = rays[n];
             // s = 1/(t·cos), so ∂s/∂t = −cos·s².
@@ -285,4 +341,20 @@ pub(super) fn carve_weight(config: &TrainConfig, rgb: [f32; 3]) -> f32 {
     } else {
         0.0
     }
+}
+
+/// For each view, the other views that look the same way (forward axes
+/// within 60°): virtual cameras go between those, along a route, while
+/// between views from opposite sides of an object they would stand in it
+/// and face nowhere.
+pub(super) fn partner_views(views: &[TrainView]) -> Vec<Vec<usize>> {
+    let forward: Vec<[f64; 3]> = views.iter().map(|v| v.camera.forward()).collect();
+    let cos = |a: [f64; 3], b: [f64; 3]| (0..3).map(|k| a[k] * b[k]).sum::<f64>();
+    (0..views.len())
+        .map(|a| {
+            (0..views.len())
+                .filter(|&b| b != a && cos(forward[a], forward[b]) >= 0.5)
+                .collect()
+        })
+        .collect()
 }

@@ -350,3 +350,29 @@ fn carving_applies_to_background_pixels_of_a_fixed_background_only() {
     };
     assert_eq!(weight(&off, white), 0.0);
 }
+
+/// Virtual cameras go between views that look the same way.
+#[test]
+fn views_pair_with_those_that_look_the_same_way() {
+    let view = |camera| TrainView {
+        camera,
+        rgb: vec![[0.5; 3]; 16],
+        aux: vec![0.5; 16],
+        sampling: vec![1.0; 16],
+        depth_prior: Vec::new(),
+    };
+    let mut opposite = camera_looking_along_x([3.0, 0.0, 0.0], 4);
+    for row in opposite.c2w.iter_mut().take(3) {
+        row[0] = -row[0];
+        row[2] = -row[2];
+    }
+    let views = vec![
+        view(camera_looking_along_x([0.0, 0.0, 0.0], 4)),
+        view(camera_looking_along_x([0.0, 1.0, 0.0], 4)),
+        view(opposite),
+    ];
+    assert_eq!(
+        super::stage::partner_views(&views),
+        vec![vec![1], vec![0], vec![]]
+    );
+}

@@ -73,6 +73,12 @@ pub struct TrainConfig {
     pub patches_per_batch: usize,
     pub patch_size: usize,
     pub patch_edge_sigma: f32,
+    /// Weight of the same smoothness on `virtual_patches_per_batch` patches
+    /// seen from virtual cameras between two training views (RegNeRF's
+    /// unobserved viewpoints; their edges from the rendered luminance): fog
+    /// that every training view sees through shows there (0 switches it off).
+    pub virtual_patch_smoothness: f32,
+    pub virtual_patches_per_batch: usize,
     /// Rays with a stereo depth added to every batch.
     pub depth_rays_per_batch: usize,
     /// Weight of (rendered depth − stereo depth)² on those rays.
@@ -147,6 +153,11 @@ impl Default for TrainConfig {
             patches_per_batch: 64,
             patch_size: 4,
             patch_edge_sigma: 0.05,
+            // Full-size 5-view bridge, seeds 0/1/2: held-out PSNR 18.25/18.39/
+            // 18.32 -> 18.92/18.83/18.77 dB at 1 (F1 within ±0.01; 10 and
+            // 3 no better); between nearest views only, no gain.
+            virtual_patch_smoothness: 1.0,
+            virtual_patches_per_batch: 64,
             depth_rays_per_batch: 1024,
             // 0.05 and 0.5 before the stereo matched the raw photographs; full-size
             // 5-view bridge now: F1@10cm 0.125 -> 0.130, PSNR unchanged.
