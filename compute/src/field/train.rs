@@ -74,9 +74,10 @@ pub struct TrainConfig {
     pub patch_size: usize,
     pub patch_edge_sigma: f32,
     /// Weight of the same smoothness on `virtual_patches_per_batch` patches
-    /// seen from virtual cameras between two training views (RegNeRF's
-    /// unobserved viewpoints; their edges from the rendered luminance): fog
-    /// that every training view sees through shows there (0 switches it off).
+    /// seen from virtual cameras between two training views that look the
+    /// same way, forward axes within 60° (RegNeRF's unobserved viewpoints;
+    /// their edges from the rendered luminance): fog that every training
+    /// view sees through shows there (0 switches it off).
     pub virtual_patch_smoothness: f32,
     pub virtual_patches_per_batch: usize,
     /// Rays with a stereo depth added to every batch.
