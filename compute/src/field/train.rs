@@ -154,9 +154,11 @@ impl Default for TrainConfig {
             patches_per_batch: 64,
             patch_size: 4,
             patch_edge_sigma: 0.05,
-            // Full-size 5-view bridge, seeds 0/1/2: held-out PSNR 18.25/18.39/
-            // 18.32 -> 18.92/18.83/18.77 dB at 1 (F1 within ±0.01; 10 and
-            // 3 no better); between nearest views only, no gain.
+            // Full-size 5-view bridge: held-out PSNR 18.25 -> 18.93 dB at 1 (F1
+            // 0.206 -> 0.204). Pairing any two views, which on the bridge are
+            // the same pairs, seeds 0/1/2 gave 18.25/18.39/18.32 ->
+            // 18.92/18.83/18.77; weights 3 and 10 no better; nearest views
+            // only, no gain.
             virtual_patch_smoothness: 1.0,
             virtual_patches_per_batch: 64,
             depth_rays_per_batch: 1024,

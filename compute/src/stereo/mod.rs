@@ -24,7 +24,8 @@ pub struct StereoConfig {
     /// is a few per cent at half-metre scale, under the sensor noise of one
     /// pixel. Full-size bridge, 5 views: 2 067 matches and F1@10cm 0.154
     /// unblurred with `min_std` 0.01; blurred by 3 with `min_std` 0.002, 4 876
-    /// matches and 0.206 (tunnel 0.421 → 0.484, at about 25 s more).
+    /// matches and 0.206 (tunnel 0.421 → 0.484); the sweep stays about 2 s of
+    /// the bridge's 5-view run.
     pub blur_radius: usize,
     /// Every `lattice`-th pixel in each direction gets a depth.
     pub lattice: usize,

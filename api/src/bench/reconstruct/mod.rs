@@ -267,9 +267,10 @@ pub(super) struct TrainedCell {
 }
 
 /// Trains `method` on `train` inside `roi` (the background fixed at a known
-/// `background`, or learned from grey when `None`) and renders `held_out` (the training views
-/// when empty) for PSNR; the mesh (GLB) and the first held-out view (rendered
-/// beside the real one, PNG) are written under `artefacts`.
+/// `background`, or learned from grey when `None`) and renders `held_out`
+/// (the training views when empty) for PSNR; the mesh (GLB) and the first
+/// held-out view (rendered beside the real one, PNG) are written under
+/// `artefacts`.
 pub(super) fn train_cell(
     train: &[InputView],
     held_out: &[&InputView],
