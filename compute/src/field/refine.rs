@@ -58,29 +58,8 @@ pub fn refine_region(
 ) -> Result<TrainedField, TrainError> {
     let field = &parent.field;
     let g = &field.grid;
-    let bounds = [
-        g.origin,
-        [0, 1, 2].map(|k| g.origin[k] + g.dims[k] as f64 * g.voxel_size),
-    ];
-    let stage = StageConfig {
-        voxel_size: g.voxel_size,
-        ..config.stage
-    };
-    let train = TrainConfig {
-        bounds,
-        fine: stage,
-        coarse: stage,
-        gamma_plane: 0.0,
-        gamma_line: 0.0,
-        tv_density: config.lambda_smooth,
-        // Patches are drawn over whole images, mostly outside the window.
-        patch_smoothness: 0.0,
-        depth_rays_per_batch: config.depth_rays_per_batch,
-        depth_weight: config.depth_weight,
-        near: parent.settings.near,
-        seed: config.seed,
-        ..TrainConfig::default()
-    };
+    let train = local_train_config(parent, config);
+    let stage = train.fine;
     check_inputs(views, &train)?;
     if trainable.len() != g.voxel_count() {
         return Err(TrainError::BadView(
@@ -117,4 +96,67 @@ pub fn refine_region(
     out.line_points = 0;
     out.occupied_fraction = occupancy.fraction();
     Ok(out)
+}
+
+/// The training config of a local fit: the parent's grid and near plane,
+/// one stage at its voxel size, no geometry priors, and no smoothness
+/// patches, which are drawn over whole images (and the virtual views between
+/// them), mostly outside the window.
+fn local_train_config(parent: &TrainedField, config: &RefineConfig) -> TrainConfig {
+    let g = &parent.field.grid;
+    let bounds = [
+        g.origin,
+        [0, 1, 2].map(|k| g.origin[k] + g.dims[k] as f64 * g.voxel_size),
+    ];
+    let stage = StageConfig {
+        voxel_size: g.voxel_size,
+        ..config.stage
+    };
+    TrainConfig {
+        bounds,
+        fine: stage,
+        coarse: stage,
+        gamma_plane: 0.0,
+        gamma_line: 0.0,
+        tv_density: config.lambda_smooth,
+        patch_smoothness: 0.0,
+        virtual_patch_smoothness: 0.0,
+        depth_rays_per_batch: config.depth_rays_per_batch,
+        depth_weight: config.depth_weight,
+        near: parent.settings.near,
+        seed: config.seed,
+        ..TrainConfig::default()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::field::{Background, RenderSettings, VoxelField};
+
+    #[test]
+    fn a_local_fit_keeps_the_parent_grid_and_draws_no_smoothness_patches() {
+        let field = VoxelField::empty([4, 5, 6], [1.0, 2.0, 3.0], 0.5, 1e-4);
+        let parent = TrainedField {
+            field,
+            background: Background::new(8, 4),
+            settings: RenderSettings {
+                step: 0.25,
+                near: 0.7,
+                min_transmittance: 1e-3,
+            },
+            final_mse: 0.0,
+            plane_points: 0,
+            line_points: 0,
+            occupied_fraction: 1.0,
+        };
+        let train = local_train_config(&parent, &RefineConfig::default());
+        assert_eq!(train.bounds, [[1.0, 2.0, 3.0], [3.0, 4.5, 6.0]]);
+        assert_eq!((train.fine.voxel_size, train.coarse), (0.5, train.fine));
+        assert_eq!(train.near, 0.7);
+        // Both kinds of patch would mostly fall outside the window.
+        assert_eq!(train.patch_smoothness, 0.0);
+        assert_eq!(train.virtual_patch_smoothness, 0.0);
+        assert_eq!((train.gamma_plane, train.gamma_line), (0.0, 0.0));
+    }
 }
