@@ -35,6 +35,11 @@ pub struct ReconstructArgs {
     /// Rays per training batch (default: the training config's).
     #[arg(long)]
     pub rays_per_batch: Option<usize>,
+    /// Total variation on the voxel colours, against coloured floaters in
+    /// sparse views (0: off; 0.3 lifts the real lego's validation PSNR by
+    /// 1.3 dB but costs the synthetic tunnel's textured lining 3 dB).
+    #[arg(long, default_value_t = 0.0)]
+    pub colour_tv: f32,
 }
 
 #[derive(Debug, Args)]

@@ -368,7 +368,8 @@ pub enum BenchCommand {
         #[arg(long, value_delimiter = ',', default_value = "2,3,5")]
         views: Vec<usize>,
         /// Methods, comma-separated: full, no-freq, no-geo, uniform-sampling, colmap
-        /// (the peer: COLMAP 3.8 triangulating with the known poses; installed with apt if missing).
+        /// (the peer: COLMAP 3.8 triangulating with the known poses; installed with apt if missing),
+        /// and colour-tv (the full method with total variation on the voxel colours).
         #[arg(
             long,
             value_delimiter = ',',

@@ -29,6 +29,10 @@ fn options(args: &ReconstructArgs) -> anyhow::Result<ReconstructOptions> {
     if let Some(seed) = args.seed {
         o.train.seed = seed;
     }
+    if !(args.colour_tv.is_finite() && args.colour_tv >= 0.0) {
+        anyhow::bail!("--colour-tv: {} is not a weight ≥ 0", args.colour_tv);
+    }
+    o.train.tv_colour = args.colour_tv;
     o.scale_iterations(args.iterations_scale)
         .map_err(|e| anyhow::anyhow!("--iterations-scale: {e}"))?;
     if let Some(rays) = args.rays_per_batch {

@@ -63,14 +63,24 @@ impl GradBuf {
 
     /// Adds `d` to the raw density of voxel `v`.
     pub fn add_density(&mut self, v: u32, d: f32) {
+        self.add_channel(v, DENSITY, d);
+    }
+
+    /// Adds `d` to raw channel `channel` of voxel `v`.
+    pub fn add_channel(&mut self, v: u32, channel: usize, d: f32) {
         self.mark(v);
-        self.grid[v as usize * CHANNELS + DENSITY] += d;
+        self.grid[v as usize * CHANNELS + channel] += d;
     }
 
     pub fn add_background(&mut self, taps: &BgTaps, channel: usize, d: f32) {
         for (cell, w) in taps.cell.iter().zip(taps.weight) {
             self.background[*cell as usize * BG_CHANNELS + channel] += w * d;
         }
+    }
+
+    /// Whether voxel `v` has a gradient in this batch.
+    pub fn is_touched(&self, v: u32) -> bool {
+        self.marked[v as usize / 64] & (1u64 << (v % 64)) != 0
     }
 
     fn mark(&mut self, v: u32) {

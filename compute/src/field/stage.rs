@@ -15,7 +15,7 @@ use super::grad::{GradBuf, SparseAdam};
 use super::grid::VoxelField;
 use super::occupancy::Occupancy;
 use super::priors::{GeometryPriors, add_line_loss, add_plane_loss};
-use super::regularize::add_total_variation;
+use super::regularize::{add_colour_total_variation, add_total_variation};
 use super::render::{RayGradient, RayOutput, RayScratch, RenderSettings, backward_ray, render_ray};
 use super::smooth::patch_smoothness;
 use super::train::{StageConfig, TrainConfig, TrainError, TrainProgress, TrainView, settings_for};
@@ -199,6 +199,7 @@ impl Stage<'_> {
                 first.absorb(b);
             }
             add_total_variation(field, first, self.config.tv_density);
+            add_colour_total_variation(field, first, self.config.tv_colour);
             if let Some(priors) = priors {
                 add_plane_loss(field, &priors.plane, self.config.gamma_plane, first);
                 add_line_loss(

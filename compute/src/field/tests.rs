@@ -376,3 +376,44 @@ fn views_pair_with_those_that_look_the_same_way() {
         vec![vec![1], vec![0], vec![]]
     );
 }
+
+/// Colour TV evens out neighbouring voxels' colours that a short fit of a
+/// striped wall leaves uneven.
+#[test]
+fn colour_total_variation_evens_out_neighbouring_colours() {
+    let views = striped_wall_views(16);
+    let mut config = TrainConfig {
+        bounds: [[-0.5, -1.0, -1.0], [0.6, 1.0, 1.0]],
+        ..TrainConfig::default()
+    };
+    for stage in [&mut config.coarse, &mut config.fine] {
+        *stage = StageConfig {
+            voxel_size: 0.1,
+            iterations: 40,
+            rays_per_batch: 256,
+            ..*stage
+        };
+    }
+    // Mean squared raw-RGB step between +x neighbours the fit moved.
+    let roughness = |t: &TrainedField| {
+        let (g, d) = (&t.field.grid, t.field.dims());
+        let rgb = |i: usize| &g.data[i * CHANNELS + 1..i * CHANNELS + 4];
+        let (mut sum, mut n) = (0.0, 0);
+        for i in 0..g.voxel_count() {
+            if i % d[0] + 1 < d[0] && rgb(i).iter().chain(rgb(i + 1)).all(|c| *c != 0.0) {
+                sum += rgb(i)
+                    .iter()
+                    .zip(rgb(i + 1))
+                    .map(|(a, b)| (a - b).powi(2))
+                    .sum::<f32>();
+                n += 1;
+            }
+        }
+        assert!(n > 50, "{n} neighbour pairs moved");
+        sum / n as f32
+    };
+    let plain = roughness(&train(&views, &config, None, &mut |_| {}).unwrap());
+    config.tv_colour = 10.0;
+    let smoothed = roughness(&train(&views, &config, None, &mut |_| {}).unwrap());
+    assert!(smoothed < 0.1 * plain, "roughness {plain} -> {smoothed}");
+}

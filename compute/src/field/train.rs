@@ -58,6 +58,9 @@ pub struct TrainConfig {
     pub gamma_sparse: f32,
     /// Total-variation weight on the touched voxels' density (per metre).
     pub tv_density: f32,
+    /// Total-variation weight on the touched voxels' raw colours (RGB and
+    /// the auxiliary luminance; 0 switches it off).
+    pub tv_colour: f32,
     /// Weight of Mip-NeRF 360's distortion loss on every ray, distances in
     /// metres (see `RayGradient::distortion`; 0 switches it off).
     pub gamma_distortion: f32,
@@ -144,6 +147,11 @@ impl Default for TrainConfig {
             gamma_line: 0.02,
             gamma_sparse: 1e-4,
             tv_density: 1e-6,
+            // Off: full-size 5 views at 0.3, the bridge gains (F1@10cm 0.204 ->
+            // 0.231, PSNR 18.93 -> 19.05 dB) but the tunnel's textured lining
+            // loses (F1 0.479 -> 0.456, PSNR 29.64 -> 26.56 dB); coarse stage
+            // only, still -0.8 dB there. `bench reconstruct --methods colour-tv`.
+            tv_colour: 0.0,
             // Best F1 and depth of 0.001, 0.01, 0.03 and 0.1 on the quick bridge.
             gamma_distortion: 0.03,
             near_penalty: 1e-2,

@@ -15,12 +15,18 @@ use serde::Serialize;
 use twinvault_compute::freq::ImageF32;
 use twinvault_compute::inputs::encode_png;
 use twinvault_compute::metrics::{psnr, sample_mesh_surface};
-use twinvault_compute::reconstruct::{InputView, ReconstructOptions, reconstruct, render_view};
+use twinvault_compute::reconstruct::{
+    InputView, ReconstructOptions, RenderedView, reconstruct, render_view,
+};
 use twinvault_ingest::synth::Scene;
 
 use crate::output::Output;
 use scene::{BenchScene, synthesise, training_subset};
 use score::{median_depth_error, score_geometry, stereo_accuracy};
+
+/// The colour TV weight of the `colour-tv` row: the best of 0.03, 0.1, 0.3,
+/// 1 and 10 on the full-size 5-view bridge.
+pub const COLOUR_TV: f32 = 0.3;
 
 /// One method of the table.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -30,16 +36,20 @@ pub enum Method {
     NoFreq,
     NoGeo,
     UniformSampling,
+    /// The full method with total variation on the voxel colours
+    /// (`TrainConfig::tv_colour`, off by default): not one of the seed's rows.
+    ColourTv,
     /// The peer: COLMAP's points triangulated with the known poses.
     Colmap,
 }
 
 impl Method {
-    pub const ALL: [Method; 5] = [
+    pub const ALL: [Method; 6] = [
         Method::Full,
         Method::NoFreq,
         Method::NoGeo,
         Method::UniformSampling,
+        Method::ColourTv,
         Method::Colmap,
     ];
 
@@ -51,6 +61,7 @@ impl Method {
             Method::NoFreq => o.frequency_enhancement = false,
             Method::NoGeo => o.geometric_priors = false,
             Method::UniformSampling => o.saliency_sampling = false,
+            Method::ColourTv => o.train.tv_colour = COLOUR_TV,
             Method::Colmap => return None,
         }
         Some(o)
@@ -62,7 +73,7 @@ impl Method {
             .find(|m| m.name() == s)
             .ok_or_else(|| {
                 anyhow::anyhow!(
-                    "--methods: unknown method {s:?} (full, no-freq, no-geo, uniform-sampling, colmap)"
+                    "--methods: unknown method {s:?} (full, no-freq, no-geo, uniform-sampling, colour-tv, colmap)"
                 )
             })
     }
@@ -73,6 +84,7 @@ impl Method {
             Method::NoFreq => "no-freq",
             Method::NoGeo => "no-geo",
             Method::UniformSampling => "uniform-sampling",
+            Method::ColourTv => "colour-tv",
             Method::Colmap => "colmap",
         }
     }
@@ -83,6 +95,7 @@ impl Method {
             Method::NoFreq => "without frequency enhancement",
             Method::NoGeo => "without geometric constraints",
             Method::UniformSampling => "with uniform sampling",
+            Method::ColourTv => "full, with colour TV 0.3",
             Method::Colmap => "COLMAP 3.8 (known poses)",
         }
     }
@@ -268,9 +281,9 @@ pub(super) struct TrainedCell {
 
 /// Trains `method` on `train` inside `roi` (the background fixed at a known
 /// `background`, or learned from grey when `None`) and renders `held_out`
-/// (the training views when empty) for PSNR; the mesh (GLB) and the first
-/// held-out view (rendered beside the real one, PNG) are written under
-/// `artefacts`.
+/// (the training views when empty) for PSNR; the mesh (GLB) and each
+/// held-out view (`held_out_K.png`: the render, the real view and the
+/// rendered opacity, where grey is fog) are written under `artefacts`.
 pub(super) fn train_cell(
     train: &[InputView],
     held_out: &[&InputView],
@@ -309,24 +322,25 @@ pub(super) fn train_cell(
     } else {
         held_out.to_vec()
     };
-    let renders: Vec<ImageF32> = scored
+    let renders: Vec<RenderedView> = scored
         .iter()
-        .map(|v| render_view(&recon.trained, &v.camera).image)
+        .map(|v| render_view(&recon.trained, &v.camera))
         .collect();
     let psnrs: Vec<f64> = renders
         .iter()
         .zip(&scored)
-        .map(|(r, v)| psnr(r, &v.image))
+        .map(|(r, v)| psnr(&r.image, &v.image))
         .collect();
     std::fs::create_dir_all(artefacts)?;
     if !recon.mesh.triangles.is_empty() {
         twinvault_ingest::geometry::glb::write_glb(&recon.mesh, &artefacts.join("mesh.glb"))?;
     }
-    if let (Some(r), Some(v)) = (renders.first(), scored.first()) {
-        let side = side_by_side(r, &v.image);
+    for (k, (r, v)) in renders.iter().zip(&scored).enumerate() {
+        let opacity = grey_rgb(r.image.width, r.image.height, &r.opacity);
+        let panels = side_by_side(&[&r.image, &v.image, &opacity]);
         std::fs::write(
-            artefacts.join("held_out.png"),
-            encode_png(&side).map_err(anyhow::Error::msg)?,
+            artefacts.join(format!("held_out_{k}.png")),
+            encode_png(&panels).map_err(anyhow::Error::msg)?,
         )?;
     }
     Ok(TrainedCell {
@@ -399,10 +413,13 @@ fn measure_colmap(
     })
 }
 
-/// The rendered view left, the real one right.
-fn side_by_side(a: &ImageF32, b: &ImageF32) -> ImageF32 {
-    let mut out = ImageF32::filled(a.width + b.width, a.height.max(b.height), 3, 0.0);
-    for (img, x0) in [(a, 0), (b, a.width)] {
+/// `images` left to right, each at its own width.
+fn side_by_side(images: &[&ImageF32]) -> ImageF32 {
+    let width = images.iter().map(|i| i.width).sum();
+    let height = images.iter().map(|i| i.height).max().unwrap_or(0);
+    let mut out = ImageF32::filled(width, height, 3, 0.0);
+    let mut x0 = 0;
+    for img in images {
         for y in 0..img.height {
             for x in 0..img.width {
                 for c in 0..3 {
@@ -411,6 +428,42 @@ fn side_by_side(a: &ImageF32, b: &ImageF32) -> ImageF32 {
                 }
             }
         }
+        x0 += img.width;
     }
     out
+}
+
+/// A row-major map in [0, 1] as a grey RGB image.
+fn grey_rgb(width: usize, height: usize, values: &[f32]) -> ImageF32 {
+    let mut out = ImageF32::filled(width, height, 3, 0.0);
+    for (px, v) in out.data.chunks_exact_mut(3).zip(values) {
+        px.fill(v.clamp(0.0, 1.0));
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn panels_sit_left_to_right_and_opacity_is_grey() {
+        let red = ImageF32 {
+            width: 2,
+            height: 1,
+            channels: 3,
+            data: vec![1.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        };
+        let opacity = grey_rgb(1, 2, &[0.25, 1.5]);
+        let out = side_by_side(&[&red, &opacity]);
+        assert_eq!((out.width, out.height), (3, 2));
+        assert_eq!(
+            &out.data[out.index(1, 0, 0)..out.index(2, 0, 0)],
+            [1.0, 0.0, 0.0]
+        );
+        assert_eq!(&out.data[out.index(2, 0, 0)..][..3], [0.25; 3]);
+        // Opacity clamps to white; below the shorter panel stays black.
+        assert_eq!(&out.data[out.index(2, 1, 0)..][..3], [1.0; 3]);
+        assert_eq!(&out.data[out.index(0, 1, 0)..][..3], [0.0; 3]);
+    }
 }
