@@ -150,7 +150,8 @@ impl Default for TrainConfig {
             // Off: full-size 5 views at 0.3, the bridge gains (F1@10cm 0.204 ->
             // 0.231, PSNR 18.93 -> 19.05 dB) but the tunnel's textured lining
             // loses (F1 0.479 -> 0.456, PSNR 29.64 -> 26.56 dB); coarse stage
-            // only, still -0.8 dB there. `bench reconstruct --methods colour-tv`.
+            // only, still -0.8 dB there. The real lego (8 views) gains: 16.84 ->
+            // 18.10 dB. `bench reconstruct --methods full,colour-tv` shows both.
             tv_colour: 0.0,
             // Best F1 and depth of 0.001, 0.01, 0.03 and 0.1 on the quick bridge.
             gamma_distortion: 0.03,

@@ -24,8 +24,8 @@ use crate::output::Output;
 use scene::{BenchScene, synthesise, training_subset};
 use score::{median_depth_error, score_geometry, stereo_accuracy};
 
-/// The colour TV weight of the `colour-tv` row: the best of 0.03, 0.1, 0.3,
-/// 1 and 10 on the full-size 5-view bridge.
+/// The colour TV weight of the `colour-tv` row: the best F1@10cm of 0.03,
+/// 0.1, 0.3, 1 and 10 on the full-size 5-view bridge.
 pub const COLOUR_TV: f32 = 0.3;
 
 /// One method of the table.
