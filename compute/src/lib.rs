@@ -39,6 +39,7 @@ pub mod metrics;
 pub mod reconstruct;
 pub mod stereo;
 pub mod update;
+mod vec3;
 
 /// Recorded in every job's `code_version`, so a version says what produced it.
 pub const CODE_VERSION: &str = env!("CARGO_PKG_VERSION");

@@ -3,6 +3,8 @@
 
 use twinvault_schema::camera::Matrix4;
 
+use crate::vec3::{cross, dot, length};
+
 /// A pinhole camera: intrinsics in pixels and a camera-to-world pose whose
 /// rotation columns are the camera's right, down and forward axes.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -95,19 +97,15 @@ pub fn camera_between(a: &PinholeCamera, b: &PinholeCamera, u: f64) -> PinholeCa
     let axis = |c: &PinholeCamera, k: usize| [c.c2w[0][k], c.c2w[1][k], c.c2w[2][k]];
     let lerp = |p: [f64; 3], q: [f64; 3]| [0, 1, 2].map(|i| p[i] + u * (q[i] - p[i]));
     let unit = |v: [f64; 3]| {
-        let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt().max(1e-12);
+        let n = length(v).max(1e-12);
         v.map(|x| x / n)
     };
     let forward = unit(lerp(axis(a, 2), axis(b, 2)));
     let down = lerp(axis(a, 1), axis(b, 1));
-    let along = (0..3).map(|i| down[i] * forward[i]).sum::<f64>();
+    let along = dot(down, forward);
     let down = unit([0, 1, 2].map(|i| down[i] - along * forward[i]));
     // Right = down × forward keeps the frame right-handed (OpenCV axes).
-    let right = [
-        down[1] * forward[2] - down[2] * forward[1],
-        down[2] * forward[0] - down[0] * forward[2],
-        down[0] * forward[1] - down[1] * forward[0],
-    ];
+    let right = cross(down, forward);
     let centre = lerp(a.centre(), b.centre());
     let mut c2w = a.c2w;
     for r in 0..3 {
@@ -178,7 +176,6 @@ mod tests {
         let mid = camera_between(&a, &b, 0.5);
         assert_eq!(mid.centre(), [2.0, 0.0, 0.5]);
         let col = |k: usize| [0, 1, 2].map(|r| mid.c2w[r][k]);
-        let dot = |p: [f64; 3], q: [f64; 3]| p[0] * q[0] + p[1] * q[1] + p[2] * q[2];
         for (i, j) in [(0, 1), (0, 2), (1, 2)] {
             assert!(dot(col(i), col(j)).abs() < 1e-9);
         }
@@ -187,12 +184,7 @@ mod tests {
         }
         // Right-handed: right × down = forward.
         let (r, d, f) = (col(0), col(1), col(2));
-        let cross = [
-            r[1] * d[2] - r[2] * d[1],
-            r[2] * d[0] - r[0] * d[2],
-            r[0] * d[1] - r[1] * d[0],
-        ];
-        assert!(dot(cross, f) > 0.999);
+        assert!(dot(cross(r, d), f) > 0.999);
     }
 
     #[test]

@@ -8,6 +8,7 @@ use twinvault_schema::Mesh;
 
 use super::points::{face, flipped, sub};
 use super::region::Region;
+use crate::vec3::{cross, dot, length};
 
 /// A triangle spanning more buckets than this goes to a list every query scans.
 const MAX_BUCKETS_PER_TRIANGLE: i64 = 512;
@@ -190,20 +191,4 @@ fn closest_on_segment(p: [f64; 3], s: [f64; 3], e: [f64; 3]) -> [f64; 3] {
         0.0
     };
     std::array::from_fn(|k| s[k] + t * d[k])
-}
-
-fn length(v: [f64; 3]) -> f64 {
-    dot(v, v).sqrt()
-}
-
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
 }
