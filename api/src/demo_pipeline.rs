@@ -198,7 +198,9 @@ pub fn run_pipeline(
     for (_, date) in &EPOCHS[1..] {
         let line = match run_update(store, &update_job(date, quick), &mut |_| {}) {
             Ok(u) => format!(
-                "epoch {date}: {:.2} % of pixels changed, {} of {} bricks re-fitted, {} mesh tiles rewritten, {:.1} s -> version {}",
+                "epoch {date}: {} of {} images registered, {:.2} % of pixels changed, {} of {} bricks re-fitted, {} mesh tiles rewritten, {:.1} s -> version {}",
+                u.images.len(),
+                u.images.len() + u.unregistered.len(),
                 100.0 * u.changed_fraction.iter().sum::<f64>()
                     / u.changed_fraction.len().max(1) as f64,
                 u.trainable_bricks,

@@ -44,8 +44,15 @@ fn demo_then_history_commands() {
     let pipeline = &demo["pipeline"];
     let diagnoses = pipeline["diagnoses"].as_array().unwrap();
     assert_eq!(diagnoses.len(), 4);
+    // Each later epoch that registered added an update between them.
+    let updates = pipeline["updates"].as_array().unwrap();
+    let registered = updates
+        .iter()
+        .filter(|u| u.as_str().unwrap().contains(" -> version "))
+        .count();
+    assert!(registered >= 1, "{updates:?}");
     let river_log = ok_json(&store, &["log", "--asset", "river-bridge"]);
-    assert_eq!(river_log.as_array().unwrap().len(), 5);
+    assert_eq!(river_log.as_array().unwrap().len(), 1 + registered + 4);
     assert_eq!(river_log[0]["id"], diagnoses[3]["version"]);
     let river_tracks = ok_json(&store, &["defects", "--asset", "river-bridge"]);
     let max_track = diagnoses

@@ -23,11 +23,13 @@ pub enum ComputeError {
         source: TrainError,
     },
     #[error(
-        "could not register image {image} of epoch {epoch} against the twin; nothing was stored"
+        "could not register epoch {epoch} against the twin ({registered} of {images} images registered, too few), e.g. image {image}; nothing was stored"
     )]
     NotRegistered {
         epoch: String,
         image: String,
+        registered: usize,
+        images: usize,
         #[source]
         source: crate::localize::LocalizeError,
     },

@@ -15,7 +15,10 @@ use twinvault_store::bricks::changed_bricks;
 use twinvault_store::tiles::read_mesh;
 
 mod wall;
-use wall::{another_wall, store_with_epoch_of, store_with_new_epoch, true_cameras, update_job};
+use wall::{
+    WALL_BRICK, another_wall, store_with_a_stray_frame, store_with_epoch_of, store_with_new_epoch,
+    store_with_photographed_twin, true_cameras, update_job,
+};
 
 fn tree(store: &Store, hex: &str) -> FieldTree {
     let id = hex.parse::<ObjectId>().unwrap();
@@ -112,6 +115,9 @@ fn an_update_commits_a_child_that_shares_untouched_bricks_and_replays_to_itself(
     let parent_tree = ObjectId::from_ref(parent_field.as_ref()).unwrap().unwrap();
     let old = tree(&store, &parent_tree.to_hex());
     let new = tree(&store, &r.field_tree);
+    // In the parent's brick size, not the one reconstructions write now.
+    let b = WALL_BRICK as u32;
+    assert_eq!((old.brick_size, new.brick_size), (b, b));
     let changed = changed_bricks(&old, &new).unwrap();
     assert_eq!(changed.len(), r.new_bricks);
     assert!(r.new_bricks > 0 && r.new_bricks <= r.trainable_bricks);
@@ -185,6 +191,56 @@ fn an_epoch_of_another_structure_is_not_registered_and_nothing_is_stored() {
     assert!(text.contains("needed"), "{text}");
     assert_eq!(store.get_ref("br", RefKind::Branch, "main").unwrap(), head);
     assert_eq!(store.log("br", "main", usize::MAX).unwrap().len(), 1);
+}
+
+#[test]
+fn a_frame_that_does_not_register_is_left_out_and_named() {
+    let (_dir, store) = store_with_a_stray_frame(0.05);
+    let r = run_update(&store, &update_job(None), &mut |_| {}).expect("two of three register");
+    assert_eq!(r.images, ["frame_000.png", "frame_001.png"]);
+    assert_eq!(r.unregistered.len(), 1);
+    assert!(
+        r.unregistered[0].starts_with("frame_002.png: ") && r.unregistered[0].contains("needed"),
+        "{:?}",
+        r.unregistered
+    );
+    let version = store.version(&r.version.parse().unwrap()).unwrap();
+    assert_eq!(
+        (version.registrations.len(), version.change_masks.len()),
+        (2, 2)
+    );
+    // Two of three is the least that may go ahead (half, rounded up).
+    let mut strict = update_job(None);
+    strict.options.min_registered_share = 1.0;
+    let (_dir, store) = store_with_a_stray_frame(0.05);
+    let err = run_update(&store, &strict, &mut |_| {}).unwrap_err();
+    assert!(
+        err.to_string().contains("2 of 3 images registered"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_twin_with_no_colour_registers_through_the_photographs_it_was_made_from() {
+    let (_dir, store) = store_with_photographed_twin(0.1);
+    let mut render_only = update_job(None);
+    render_only.options.photographs = None;
+    let err = run_update(&store, &render_only, &mut |_| {}).unwrap_err();
+    assert!(matches!(err, ComputeError::NotRegistered { .. }), "{err}");
+    run_update(&store, &update_job(None), &mut |_| {}).expect("registers");
+    let version = RegisteredVersion::load(&store, "br", VersionChoice::Rev("main")).unwrap();
+    let found = version.cameras().unwrap();
+    assert_eq!(found.len(), 3);
+    for (f, t) in found.iter().zip(true_cameras()) {
+        let (a, b) = (f.centre(), t.centre());
+        let error = (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt();
+        println!(
+            "{:.1} mm from the true centre, the prior 100 mm",
+            error * 1e3
+        );
+        // The bound the textured twin's registration meets (see above).
+        assert!(error < 0.02, "{error} m off");
+    }
 }
 
 #[test]

@@ -7,8 +7,12 @@ use twinvault_schema::{Grid, ObjectId, encode_record};
 
 use crate::{Objects, Result, StoreError};
 
-/// Brick edge in voxels that the design settles on (16³ voxels).
-pub const DEFAULT_BRICK_SIZE: usize = 16;
+/// Brick edge in voxels of the fields jobs write: 8³ (1.2 m at the fine
+/// 0.15 m voxel), where the design's example is 16³, because a local update
+/// writes every brick its change touches, so the brick bounds how small a
+/// version can be (`bench update`, full-size bridge, a 5 % window: the new
+/// bricks hold 10.2 % of the field's bytes at 16³, 4.9 % at 8³).
+pub const DEFAULT_BRICK_SIZE: usize = 8;
 
 fn brick_counts(dims: [usize; 3], b: usize) -> [usize; 3] {
     dims.map(|d| d.div_ceil(b))

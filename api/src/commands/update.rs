@@ -83,6 +83,9 @@ fn summary(r: &UpdateReport) -> String {
         r.new_bricks,
         r.changed_tiles,
     );
+    for why in &r.unregistered {
+        text.push_str(&format!("  left out, not registered: {why}\n"));
+    }
     for m in &r.metrics {
         text.push_str(&format!("  {:<20} {} {}\n", m.name, m.value, m.unit));
     }

@@ -3,9 +3,10 @@
 
 use twinvault_schema::ObjectId;
 use twinvault_schema::camera::pose_matrix;
-use twinvault_schema::record::{Image, MeshTree, PointSet, Vec3};
+use twinvault_schema::record::{Epoch, Image, MeshTree, PointSet, TwinVersion, Vec3};
 use twinvault_store::{RefKind, Store};
 
+use crate::freq::ImageF32;
 use crate::inputs::{camera, decode_rgb};
 use crate::reconstruct::InputView;
 use crate::{ComputeError, Result};
@@ -85,23 +86,11 @@ pub fn load_epoch(
     for i in chosen {
         let what = format!("epoch {date} image {i}");
         let id = ObjectId::from_slice(&epoch.images[i].hash)?;
-        let image: Image = store.objects().get_record(&id)?;
-        let blob = ObjectId::from_ref(image.blob.as_ref())?
-            .ok_or_else(|| ComputeError::invalid(&what, "has no image file"))?;
+        let (image, blob, decoded) = decode_image(store, &id, &what)?;
         let bad = |field: &str, reason: String| {
             ComputeError::invalid(format!("{what} ({}) {field}", image.file_name), reason)
         };
-        let decoded = decode_rgb(&store.objects().get(&blob)?).map_err(|e| bad("file", e))?;
         let k = image.intrinsics.unwrap_or_default();
-        if (k.width as usize, k.height as usize) != (decoded.width, decoded.height) {
-            return Err(bad(
-                "intrinsics",
-                format!(
-                    "{}x{} but the file is {}x{}",
-                    k.width, k.height, decoded.width, decoded.height
-                ),
-            ));
-        }
         let reference = image
             .reference_pose
             .as_ref()
@@ -116,6 +105,71 @@ pub fn load_epoch(
         out.image_blobs.push(blob);
         out.file_names.push(image.file_name.clone());
         out.views.push(InputView {
+            camera,
+            image: decoded,
+        });
+    }
+    Ok(out)
+}
+
+/// Image record `id`, the hash of its file and its pixels, checked against
+/// its intrinsics; errors name `what`.
+fn decode_image(store: &Store, id: &ObjectId, what: &str) -> Result<(Image, ObjectId, ImageF32)> {
+    let image: Image = store.objects().get_record(id)?;
+    let blob = ObjectId::from_ref(image.blob.as_ref())?
+        .ok_or_else(|| ComputeError::invalid(what, "has no image file"))?;
+    let bad = |field: &str, reason: String| {
+        ComputeError::invalid(format!("{what} ({}) {field}", image.file_name), reason)
+    };
+    let decoded = decode_rgb(&store.objects().get(&blob)?).map_err(|e| bad("file", e))?;
+    let k = image.intrinsics.unwrap_or_default();
+    if (k.width as usize, k.height as usize) != (decoded.width, decoded.height) {
+        return Err(bad(
+            "intrinsics",
+            format!(
+                "{}x{} but the file is {}x{}",
+                k.width, k.height, decoded.width, decoded.height
+            ),
+        ));
+    }
+    Ok((image, blob, decoded))
+}
+
+/// The photographs `version` was made from, each at the best camera known:
+/// an update's images at the poses its registration found, else its epoch's
+/// frames that carry a survey-grade reference pose (a prior alone is too
+/// rough to register other images against). Localization of a later epoch
+/// colours the twin with them (`ReferenceView::through_photograph`).
+pub fn version_photographs(store: &Store, version: &TwinVersion) -> Result<Vec<InputView>> {
+    let mut out = Vec::new();
+    if !version.registrations.is_empty() {
+        for r in &version.registrations {
+            let what = format!("registration of {}", r.file_name);
+            let Some(id) = ObjectId::from_ref(r.image.as_ref())? else {
+                continue;
+            };
+            let (_, _, image) = decode_image(store, &id, &what)?;
+            let pose = r.refined_pose.as_ref().and_then(pose_matrix);
+            let Some(pose) = pose else { continue };
+            let k = r.intrinsics.unwrap_or_default();
+            let camera = camera(&k, &pose).map_err(|e| ComputeError::invalid(&what, e))?;
+            out.push(InputView { camera, image });
+        }
+        return Ok(out);
+    }
+    let Some(epoch_id) = ObjectId::from_ref(version.epoch.as_ref())? else {
+        return Ok(out);
+    };
+    let epoch: Epoch = store.objects().get_record(&epoch_id)?;
+    for (i, r) in epoch.images.iter().enumerate() {
+        let what = format!("epoch {} image {i}", epoch.date);
+        let (image, _, decoded) = decode_image(store, &ObjectId::from_slice(&r.hash)?, &what)?;
+        let Some(pose) = image.reference_pose.as_ref().and_then(pose_matrix) else {
+            continue;
+        };
+        let k = image.intrinsics.unwrap_or_default();
+        let camera = camera(&k, &pose).map_err(|e| ComputeError::invalid(&what, e))?;
+        out.push(InputView {
             camera,
             image: decoded,
         });

@@ -138,7 +138,7 @@ pub fn run_reconstruct(
     })
     .to_vec();
 
-    let field_tree = write_field(store.objects(), t)?;
+    let field_tree = write_field(store.objects(), t, BRICK_SIZE)?;
     let mesh_tree = if mesh.triangles.is_empty() {
         None
     } else {

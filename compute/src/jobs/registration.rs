@@ -11,14 +11,46 @@ use twinvault_store::Store;
 use super::stored::read_field;
 use crate::field::{PinholeCamera, TrainedField};
 use crate::inputs::{camera, intrinsics_of};
-use crate::localize::{Localization, ReferenceView};
-use crate::reconstruct::render_view;
+use crate::localize::{
+    Localization, Photograph, PhotographChoice, ReferenceView, nearest_photograph,
+};
+use crate::reconstruct::{InputView, render_view};
 use crate::{ComputeError, Result};
 
 /// The twin as localization sees it from `camera`: the parent's render, with a
 /// world point where a ray gathered at least `min_opacity`.
 pub fn twin_view(parent: &TrainedField, camera: &PinholeCamera, min_opacity: f32) -> ReferenceView {
     ReferenceView::from_rendered(camera, render_view(parent, camera), min_opacity)
+}
+
+/// [`twin_view`] coloured through the earlier photograph taken nearest
+/// `camera` (see [`ReferenceView::through_photograph`]); the render alone
+/// where no photograph is near enough.
+pub fn photographed_twin_view(
+    parent: &TrainedField,
+    photographs: &[InputView],
+    choice: &PhotographChoice,
+    camera: &PinholeCamera,
+    min_opacity: f32,
+) -> ReferenceView {
+    let cameras: Vec<PinholeCamera> = photographs.iter().map(|p| p.camera).collect();
+    let rendered = render_view(parent, camera);
+    match nearest_photograph(&cameras, camera, choice) {
+        Some(i) => {
+            let photo = Photograph {
+                camera: &photographs[i].camera,
+                image: &photographs[i].image,
+            };
+            ReferenceView::through_photograph(
+                camera,
+                rendered,
+                photo,
+                min_opacity,
+                choice.edge_margin_px,
+            )
+        }
+        None => ReferenceView::from_rendered(camera, rendered, min_opacity),
+    }
 }
 
 /// The record of one image's registration: `found` started from `prior`, with

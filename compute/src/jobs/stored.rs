@@ -10,7 +10,8 @@ use twinvault_store::bricks::{read_grid, write_grid};
 use crate::field::{BG_CHANNELS, Background, CHANNELS, RenderSettings, TrainedField, VoxelField};
 use crate::{ComputeError, Result};
 
-/// Brick edge in voxels, as the store settles on.
+/// Brick edge in voxels of the fields a reconstruction writes (updates keep
+/// their parent's).
 pub const BRICK_SIZE: usize = twinvault_store::bricks::DEFAULT_BRICK_SIZE;
 
 /// What the field tree's `channel_layout` says of a radiance field.
@@ -29,8 +30,13 @@ fn background_brick(bg: &Background) -> Brick {
     }
 }
 
-/// Writes `trained`'s field as bricks and a tree; returns the tree's id.
-pub fn write_field(objects: &Objects, trained: &TrainedField) -> Result<ObjectId> {
+/// Writes `trained`'s field as bricks of `brick_size`³ voxels and a tree;
+/// returns the tree's id.
+pub fn write_field(
+    objects: &Objects,
+    trained: &TrainedField,
+    brick_size: usize,
+) -> Result<ObjectId> {
     let s = &trained.settings;
     // f32 `Display` is the shortest text that reads back to the same bits.
     let parameters = [
@@ -50,8 +56,20 @@ pub fn write_field(objects: &Objects, trained: &TrainedField) -> Result<ObjectId
         density_shift: trained.field.density_shift,
         ..Default::default()
     };
-    let (id, _) = write_grid(objects, &trained.field.grid, BRICK_SIZE, config)?;
+    let (id, _) = write_grid(objects, &trained.field.grid, brick_size, config)?;
     Ok(id)
+}
+
+/// The brick edge, in voxels, of the stored field tree `tree_id`.
+pub fn stored_brick_size(objects: &Objects, tree_id: &ObjectId) -> Result<usize> {
+    let tree: FieldTree = objects.get_record(tree_id)?;
+    match tree.brick_size {
+        0 => Err(ComputeError::invalid(
+            format!("field tree {} brick_size", tree_id.short()),
+            "is 0",
+        )),
+        b => Ok(b as usize),
+    }
 }
 
 /// A stored radiance field, ready to render (training statistics are zero).

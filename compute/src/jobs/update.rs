@@ -16,16 +16,16 @@ use twinvault_store::bricks::changed_bricks;
 use twinvault_store::tiles::{changed_tiles, read_mesh, write_mesh};
 use twinvault_store::{NewVersion, RefKind, Store};
 
-use super::epoch::{EpochViews, StartPose, load_epoch};
+use super::epoch::{EpochViews, StartPose, load_epoch, version_photographs};
 use super::reconstruct::{MESH_TILE_M, MetricValue, check_cancel};
-use super::registration::{registration_record, twin_view};
-use super::stored::{BRICK_SIZE, read_field, write_field};
+use super::registration::{photographed_twin_view, registration_record, twin_view};
+use super::stored::{read_field, stored_brick_size, write_field};
 use crate::field::{TrainError, TrainProgress};
 use crate::freq::EnhanceConfig;
 use crate::fusion::{FusionConfig, fuse};
 use crate::inputs::encode_mask_png;
-use crate::localize::{LocalizeConfig, localize};
-use crate::reconstruct::{ReconstructOptions, prepare_views, surface};
+use crate::localize::{LocalizeConfig, PhotographChoice, localize};
+use crate::reconstruct::{InputView, ReconstructOptions, prepare_views, surface};
 use crate::update::{EvidenceConfig, UpdateConfig, UpdateView, gather_evidence, local_update};
 use crate::{CODE_VERSION, ComputeError, Result};
 
@@ -33,6 +33,14 @@ use crate::{CODE_VERSION, ComputeError, Result};
 #[derive(Clone, Debug, PartialEq)]
 pub struct UpdateOptions {
     pub localize: LocalizeConfig,
+    /// The update goes ahead with the images that registered when they are
+    /// at least this share of the epoch's (one frame blurred or occluded
+    /// does not hold back the rest); else it fails on the first that did not.
+    pub min_registered_share: f64,
+    /// Register each image against the twin coloured through the nearest of
+    /// the photographs the parent was made from (`None`: its render alone,
+    /// which fails where the field is still fog).
+    pub photographs: Option<PhotographChoice>,
     pub fusion: FusionConfig,
     pub enhance: EnhanceConfig,
     pub evidence: EvidenceConfig,
@@ -45,13 +53,12 @@ impl Default for UpdateOptions {
     fn default() -> Self {
         Self {
             localize: LocalizeConfig::default(),
+            min_registered_share: 0.5,
+            photographs: Some(PhotographChoice::default()),
             fusion: FusionConfig::default(),
             enhance: EnhanceConfig::default(),
             evidence: EvidenceConfig::default(),
-            update: UpdateConfig {
-                brick_size: BRICK_SIZE,
-                ..UpdateConfig::default()
-            },
+            update: UpdateConfig::default(),
             surface_alpha: 0.5,
         }
     }
@@ -82,8 +89,12 @@ pub struct UpdateReport {
     pub created: bool,
     pub field_tree: String,
     pub mesh_tree: Option<String>,
+    /// The registered images, in the order of the masks.
     pub images: Vec<String>,
-    /// Per image: the share of its pixels the change mask holds.
+    /// The images that did not register, each with the figure that failed;
+    /// the update used the others.
+    pub unregistered: Vec<String>,
+    /// Per registered image: the share of its pixels the change mask holds.
     pub changed_fraction: Vec<f64>,
     pub trainable_bricks: usize,
     pub total_bricks: usize,
@@ -121,16 +132,11 @@ pub fn run_update(
     let parent_tree = ObjectId::from_ref(parent_version.field.as_ref())?.ok_or_else(no_twin)?;
     let parent = read_field(store.objects(), &parent_tree)?;
     let epoch = load_epoch(store, job.asset, job.epoch, job.views, StartPose::Prior)?;
-    let o = &job.options;
-    if o.update.brick_size != BRICK_SIZE {
-        return Err(ComputeError::invalid(
-            "update.brick_size",
-            format!(
-                "{} voxels, but fields are stored in bricks of {BRICK_SIZE}: trainable bricks must be stored ones",
-                o.update.brick_size
-            ),
-        ));
-    }
+    // Trainable bricks must be the stored ones, whatever size the parent's
+    // tree was written in, for the child to share every untouched brick.
+    let mut options = job.options.clone();
+    options.update.brick_size = stored_brick_size(store.objects(), &parent_tree)?;
+    let o = &options;
     let images: Vec<_> = epoch.image_blobs.iter().map(|id| id.to_ref()).collect();
     if let Some(report) = replay(&parent_version, &head, &epoch, &images, o, job)? {
         return Ok(report);
@@ -144,10 +150,16 @@ pub fn run_update(
         stereo_depth: false,
         ..ReconstructOptions::default()
     };
-    let mut inputs = epoch.views.clone();
-    let mut registrations = Vec::with_capacity(inputs.len());
+    let photographs = match o.photographs {
+        Some(_) => version_photographs(store, &parent_version)?,
+        None => Vec::new(),
+    };
+    let mut inputs = Vec::with_capacity(epoch.views.len());
+    let mut names = Vec::with_capacity(epoch.views.len());
+    let mut registrations = Vec::with_capacity(epoch.views.len());
+    let mut failures = Vec::new();
     let frames = epoch.file_names.iter().zip(&epoch.image_records);
-    for (i, (view, (name, record))) in inputs.iter_mut().zip(frames).enumerate() {
+    for (i, (view, (name, record))) in epoch.views.iter().zip(frames).enumerate() {
         progress(TrainProgress {
             stage: "localize",
             iteration: i,
@@ -155,16 +167,23 @@ pub fn run_update(
             mse: 0.0,
         });
         check_cancel(job.cancel)?;
-        let twin = |camera: &crate::field::PinholeCamera| {
-            twin_view(&parent, camera, o.evidence.min_opacity)
+        let twin = |camera: &crate::field::PinholeCamera| match &o.photographs {
+            Some(choice) => photographed_twin_view(
+                &parent,
+                &photographs,
+                choice,
+                camera,
+                o.evidence.min_opacity,
+            ),
+            None => twin_view(&parent, camera, o.evidence.min_opacity),
         };
-        let found = localize(&view.image, &view.camera, &twin, &o.localize).map_err(|source| {
-            ComputeError::NotRegistered {
-                epoch: job.epoch.to_string(),
-                image: name.clone(),
-                source,
+        let found = match localize(&view.image, &view.camera, &twin, &o.localize) {
+            Ok(found) => found,
+            Err(source) => {
+                failures.push((name.clone(), source));
+                continue;
             }
-        })?;
+        };
         registrations.push(registration_record(
             record,
             name,
@@ -172,7 +191,22 @@ pub fn run_update(
             &found,
             o.evidence.min_opacity,
         ));
-        view.camera = found.camera;
+        names.push(name.clone());
+        inputs.push(InputView {
+            camera: found.camera,
+            image: view.image.clone(),
+        });
+    }
+    let needed = ((o.min_registered_share * epoch.views.len() as f64).ceil() as usize).max(1);
+    if inputs.len() < needed {
+        let (image, source) = failures.swap_remove(0);
+        return Err(ComputeError::NotRegistered {
+            epoch: job.epoch.to_string(),
+            image,
+            registered: inputs.len(),
+            images: epoch.views.len(),
+            source,
+        });
     }
     let views = prepare_views(&inputs, &prep);
     progress(TrainProgress {
@@ -225,7 +259,7 @@ pub fn run_update(
     let seconds = start.elapsed().as_secs_f64();
     check_cancel(job.cancel)?;
 
-    let field_tree = write_field(store.objects(), &fit.trained)?;
+    let field_tree = write_field(store.objects(), &fit.trained, o.update.brick_size)?;
     let (old_tree, new_tree): (FieldTree, FieldTree) = (
         store.objects().get_record(&parent_tree)?,
         store.objects().get_record(&field_tree)?,
@@ -248,7 +282,7 @@ pub fn run_update(
     };
     let mut masks = Vec::with_capacity(evidence.len());
     let mut changed_fraction = Vec::with_capacity(evidence.len());
-    for ((v, e), name) in views.iter().zip(&evidence).zip(&epoch.file_names) {
+    for ((v, e), name) in views.iter().zip(&evidence).zip(&names) {
         let c = &v.camera;
         let png = encode_mask_png(&e.change.mask, c.width, c.height)
             .map_err(|r| ComputeError::invalid("change mask", r))?;
@@ -285,6 +319,7 @@ pub fn run_update(
         ("seam_uncovered", seam.map_or(0.0, |s| s[2]), "m2"),
         ("total_bricks", new_tree.bricks.len() as f64, ""),
         ("trainable_bricks", fit.trainable_brick_count() as f64, ""),
+        ("unregistered_images", failures.len() as f64, ""),
         ("views", views.len() as f64, ""),
         ("window_rays", fit.window_rays as f64, ""),
     ]
@@ -340,7 +375,11 @@ pub fn run_update(
         created: c.created,
         field_tree: field_tree.to_hex(),
         mesh_tree: mesh_tree.map(|(m, _)| m.to_hex()),
-        images: epoch.file_names,
+        images: names,
+        unregistered: failures
+            .iter()
+            .map(|(name, why)| format!("{name}: {why}"))
+            .collect(),
         changed_fraction,
         trainable_bricks: fit.trainable_brick_count(),
         total_bricks: new_tree.bricks.len(),
@@ -372,6 +411,11 @@ fn replay(
     if !same {
         return Ok(None);
     }
+    let registered: Vec<String> = head_version
+        .registrations
+        .iter()
+        .map(|r| r.file_name.clone())
+        .collect();
     let metric = |name: &str| {
         head_version
             .metrics
@@ -390,7 +434,13 @@ fn replay(
         created: false,
         field_tree: hex(&head_version.field)?.unwrap_or_default(),
         mesh_tree: hex(&head_version.mesh)?,
-        images: epoch.file_names.clone(),
+        images: registered.clone(),
+        unregistered: epoch
+            .file_names
+            .iter()
+            .filter(|n| !registered.contains(n))
+            .map(|n| format!("{n}: not registered"))
+            .collect(),
         changed_fraction: Vec::new(),
         trainable_bricks: metric("trainable_bricks"),
         total_bricks: metric("total_bricks"),
@@ -426,6 +476,8 @@ fn parameters(o: &UpdateOptions, views: Option<usize>) -> Vec<Parameter> {
         ("fusion", format!("{:?}", o.fusion)),
         ("localize", format!("{:?}", o.localize)),
         ("mesh_tile_m", MESH_TILE_M.to_string()),
+        ("min_registered_share", o.min_registered_share.to_string()),
+        ("photographs", format!("{:?}", o.photographs)),
         ("surface_alpha", o.surface_alpha.to_string()),
         ("update", format!("{:?}", o.update)),
         ("views", views.map_or("all".into(), |n| n.to_string())),

@@ -19,6 +19,11 @@
 //! small value says the matches and the pose agree in 3-D, not only in pixels,
 //! and it weights the confidence map.
 //!
+//! The twin may be seen through the photographs it was made from
+//! ([`ReferenceView::through_photograph`]): the render's geometry, the nearest
+//! photograph's colours, so that a field that is still fog where one view saw
+//! it registers a later epoch all the same (the update job does this).
+//!
 //! The prior must be near: the first round searches `search_radius_px` around
 //! each pixel (32 px: at a 260 px focal length about 1 m sideways at 8 m, or
 //! 7° of rotation), and coarse peaks are pulled toward the prior so that a
@@ -68,6 +73,7 @@ mod frequency;
 mod fusion_gate;
 mod matching;
 mod patch;
+mod photograph;
 mod pipeline;
 mod pnp;
 mod pose;
@@ -85,6 +91,7 @@ mod test_scene;
 mod tests;
 
 pub use frequency::{illumination_robust, standardise_magnitude};
+pub use photograph::{Photograph, PhotographChoice, nearest_photograph};
 pub use pipeline::localize;
 pub use spatial::Plane;
 
@@ -147,7 +154,8 @@ pub struct LocalizeConfig {
     pub converged_translation_m: f64,
     pub converged_rotation_deg: f64,
     pub min_matches: usize,
-    /// Inliers needed: the larger of the count and the share of the matches.
+    /// Inliers needed: the count in every round, and at the final pose also
+    /// the share of the matches.
     pub min_inliers: usize,
     pub min_inlier_ratio: f64,
     pub max_rms_px: f64,

@@ -64,15 +64,11 @@ pub fn localize(
             .filter(|(_, keep)| **keep)
             .map(|(m, _)| *m)
             .collect();
-        let needed = cfg
-            .min_inliers
-            .max((cfg.min_inlier_ratio * matches.len() as f64).ceil() as usize);
-        if kept.len() < needed {
-            return Err(LocalizeError::TooFewInliers {
-                inliers: kept.len(),
-                needed,
-                matches: matches.len(),
-            });
+        // The share of inliers is judged at the final pose only: from a prior
+        // decimetres off, matches whose twin point is metres off in depth
+        // (fog) miss by pixels, and at the pose they converge to they agree.
+        if kept.len() < cfg.min_inliers {
+            return Err(too_few_inliers(kept.len(), matches.len(), cfg));
         }
         let moved = (pose.centre() - start.centre()).norm();
         let turned = pose.angle_to(&start).to_degrees();
@@ -87,6 +83,9 @@ pub fn localize(
     let Some((iterations, match_count, kept, rms, g)) = last else {
         return Err(LocalizeError::BadInput("outer_iterations is 0".into()));
     };
+    if (kept.len() as f64) < cfg.min_inlier_ratio * match_count as f64 {
+        return Err(too_few_inliers(kept.len(), match_count, cfg));
+    }
     if rms > cfg.max_rms_px {
         return Err(LocalizeError::ReprojectionTooLarge {
             rms_px: rms,
@@ -157,6 +156,16 @@ fn solve(
         mask = inliers(&pose, k, matches, cfg.inlier_threshold_px);
     }
     (pose, mask)
+}
+
+fn too_few_inliers(inliers: usize, matches: usize, cfg: &LocalizeConfig) -> LocalizeError {
+    LocalizeError::TooFewInliers {
+        inliers,
+        needed: cfg
+            .min_inliers
+            .max((cfg.min_inlier_ratio * matches as f64).ceil() as usize),
+        matches,
+    }
 }
 
 fn rms_px(pose: &Pose, k: &Intrinsics, matches: &[Match]) -> f64 {

@@ -16,11 +16,18 @@ use twinvault_compute::jobs::reconstruct::MESH_TILE_M;
 use twinvault_compute::jobs::{UpdateJob, UpdateOptions, write_field};
 use twinvault_compute::reconstruct::{render_view, surface};
 use twinvault_schema::camera::pose_record;
-use twinvault_schema::record::{AssetKind, Epoch, Image, Intrinsics, JobSpec, TwinVersion};
+use twinvault_schema::record::{
+    AssetKind, Epoch, Image, Intrinsics, JobSpec, ObjectRef, TwinVersion,
+};
 use twinvault_store::tiles::write_mesh;
 use twinvault_store::{NewVersion, Store};
 
 pub const DATE: &str = "2028-01-15";
+/// The wall's field is stored in bricks of 16³ voxels (1.6 m), bigger than a
+/// reconstruction writes now: an update must keep its parent's bricks.
+pub const WALL_BRICK: usize = 16;
+/// The epoch the photographed twin was made from.
+const EARLIER_DATE: &str = "2027-07-15";
 const SIZE: (usize, usize) = (160, 120);
 
 /// A 4 × 4 m wall facing −z at z = 1.5 m with a multi-scale texture; inside
@@ -42,7 +49,7 @@ fn textured_wall(dent: f32, texture_offset: f32) -> TrainedField {
         for y in 0..40 {
             for x in 0..40 {
                 let p = field.centre(x, y, z);
-                // Inside one stored brick (16 voxels: 1.6–3.2 m), margin included.
+                // Inside one stored brick (WALL_BRICK voxels: 1.6–3.2 m), margin included.
                 let in_dent = (2.0..2.8).contains(&p[0]) && (2.0..2.8).contains(&p[1]);
                 let face = if in_dent { 1.5 + dent } else { 1.5 };
                 let solid = p[2] >= face && p[2] <= face + 0.4;
@@ -121,16 +128,94 @@ pub fn store_with_new_epoch(offset: f64, dent: f32) -> (tempfile::TempDir, Store
 /// The flat wall on `main`, and an epoch of `shown` from the true cameras,
 /// each image with its reference pose and a prior `offset` metres off.
 pub fn store_with_epoch_of(offset: f64, shown: &TrainedField) -> (tempfile::TempDir, Store) {
+    store_with(&wall(0.0), false, offset, [shown; 3])
+}
+
+/// The dented wall's epoch, but its last frame shows another structure.
+pub fn store_with_a_stray_frame(offset: f64) -> (tempfile::TempDir, Store) {
+    let (dented, stray) = (wall(0.2), another_wall());
+    store_with(&wall(0.0), false, offset, [&dented, &dented, &stray])
+}
+
+/// On `main` the flat wall's geometry with no colour at all, as a field that is
+/// still fog renders nothing to match, made from an earlier epoch that
+/// photographed the textured wall from stations a few centimetres off the
+/// new epoch's; and the new epoch of the dented wall, priors `offset` off.
+pub fn store_with_photographed_twin(offset: f64) -> (tempfile::TempDir, Store) {
+    let mut grey = wall(0.0);
+    for voxel in grey.field.grid.data.chunks_exact_mut(CHANNELS) {
+        voxel[1..].fill(0.0);
+    }
+    store_with(&grey, true, offset, [&wall(0.2); 3])
+}
+
+/// Writes one camera's view of `shown` as an Image record with its reference
+/// pose and a prior `offset` metres off sideways.
+fn photograph(
+    store: &Store,
+    shown: &TrainedField,
+    k: usize,
+    at: PinholeCamera,
+    offset: f64,
+) -> ObjectRef {
+    let png = encode_png(&render_view(shown, &at).image).unwrap();
+    let blob = store.objects().put(&png).unwrap();
+    let mut prior = at;
+    prior.c2w[0][3] += offset;
+    let record = Image {
+        blob: Some(blob.to_ref()),
+        file_name: format!("frame_{k:03}.png"),
+        intrinsics: Some(Intrinsics {
+            width: SIZE.0 as u32,
+            height: SIZE.1 as u32,
+            fx: 150.0,
+            fy: 150.0,
+            cx: SIZE.0 as f64 / 2.0,
+            cy: SIZE.1 as f64 / 2.0,
+            ..Default::default()
+        }),
+        pose_prior: Some(pose_record(&prior.c2w)),
+        // As ingest stores a survey pose given beside the priors: the job
+        // must start from the prior, not from this.
+        reference_pose: Some(pose_record(&at.c2w)),
+        ..Default::default()
+    };
+    store.objects().put_record(&record).unwrap().to_ref()
+}
+
+fn store_with(
+    parent: &TrainedField,
+    photographed: bool,
+    offset: f64,
+    shown: [&TrainedField; 3],
+) -> (tempfile::TempDir, Store) {
     let dir = tempfile::tempdir().unwrap();
     let store = Store::init(dir.path()).unwrap();
     let asset = store
         .create_asset("br", AssetKind::Bridge, "Wall", "test")
         .unwrap();
-    let parent = wall(0.0);
-    let field = write_field(store.objects(), &parent).unwrap();
+    let made_from = photographed.then(|| {
+        let images = true_cameras()
+            .into_iter()
+            .enumerate()
+            .map(|(k, c)| {
+                let mut station = c;
+                (station.c2w[0][3], station.c2w[1][3]) = (c.c2w[0][3] + 0.06, c.c2w[1][3] - 0.04);
+                photograph(&store, &wall(0.0), k, station, 0.0)
+            })
+            .collect();
+        let epoch = Epoch {
+            date: EARLIER_DATE.into(),
+            images,
+            ..Default::default()
+        };
+        store.add_epoch("br", &epoch, "test").unwrap().to_ref()
+    });
+    let field = write_field(store.objects(), parent, WALL_BRICK).unwrap();
     let mesh = write_mesh(store.objects(), &surface(&parent.field, 0.5), MESH_TILE_M).unwrap();
     let version = TwinVersion {
         asset_id: asset.id.clone(),
+        epoch: made_from,
         field: Some(field.to_ref()),
         mesh: Some(mesh.0.to_ref()),
         job: Some(JobSpec {
@@ -150,32 +235,11 @@ pub fn store_with_epoch_of(offset: f64, shown: &TrainedField) -> (tempfile::Temp
             actor: "test",
         })
         .unwrap();
-    let mut images = Vec::new();
-    for (k, true_camera) in true_cameras().into_iter().enumerate() {
-        let png = encode_png(&render_view(shown, &true_camera).image).unwrap();
-        let blob = store.objects().put(&png).unwrap();
-        let mut prior = true_camera;
-        prior.c2w[0][3] += offset;
-        let record = Image {
-            blob: Some(blob.to_ref()),
-            file_name: format!("frame_{k:03}.png"),
-            intrinsics: Some(Intrinsics {
-                width: SIZE.0 as u32,
-                height: SIZE.1 as u32,
-                fx: 150.0,
-                fy: 150.0,
-                cx: SIZE.0 as f64 / 2.0,
-                cy: SIZE.1 as f64 / 2.0,
-                ..Default::default()
-            }),
-            pose_prior: Some(pose_record(&prior.c2w)),
-            // As ingest stores a survey pose given beside the priors: the job
-            // must start from the prior, not from this.
-            reference_pose: Some(pose_record(&true_camera.c2w)),
-            ..Default::default()
-        };
-        images.push(store.objects().put_record(&record).unwrap().to_ref());
-    }
+    let images = true_cameras()
+        .into_iter()
+        .enumerate()
+        .map(|(k, c)| photograph(&store, shown[k], k, c, offset))
+        .collect();
     let epoch = Epoch {
         date: DATE.into(),
         images,

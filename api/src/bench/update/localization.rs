@@ -5,8 +5,11 @@ use std::time::Instant;
 
 use serde::Serialize;
 use twinvault_compute::field::{PinholeCamera, TrainedField};
-use twinvault_compute::localize::{Branch, LocalizeConfig, ReferenceView, localize};
-use twinvault_compute::reconstruct::render_view;
+use twinvault_compute::jobs::registration::{photographed_twin_view, twin_view};
+use twinvault_compute::localize::{
+    Branch, LocalizeConfig, PhotographChoice, ReferenceView, localize,
+};
+use twinvault_compute::reconstruct::InputView;
 
 use super::data::EpochData;
 
@@ -14,7 +17,7 @@ use super::data::EpochData;
 #[derive(Debug, Serialize)]
 pub struct LocalizationRow {
     pub span_months: u32,
-    pub branch: &'static str,
+    pub branch: String,
     pub images: usize,
     pub registered: usize,
     /// Over pixels with both a true point and X̂, registered images only.
@@ -22,6 +25,8 @@ pub struct LocalizationRow {
     /// Share of every true-surface pixel (failed images included) whose X̂ is within 5 cm.
     pub recall_5cm: f64,
     pub seconds_per_image: f64,
+    /// Median distance of the registered cameras' centres from the true ones.
+    pub pose_error_mm: f64,
     /// Per failed image, the figure that failed.
     pub failures: Vec<String>,
 }
@@ -34,6 +39,9 @@ pub fn branch_name(b: Branch) -> &'static str {
     }
 }
 
+/// A registered image: the camera found and X̂ per pixel.
+pub type Registered<'a> = (&'a PinholeCamera, &'a [Option<[f32; 3]>]);
+
 /// X̂ scored against the true coordinates, image by image.
 #[derive(Debug, Default)]
 pub struct CoordScore {
@@ -43,15 +51,25 @@ pub struct CoordScore {
     surface: usize,
     failures: Vec<String>,
     images: usize,
+    pose_errors_m: Vec<f64>,
 }
 
 impl CoordScore {
-    /// One image: its X̂ (`Err`: why it did not register) against `truth`.
-    pub fn add(&mut self, found: Result<&[Option<[f32; 3]>], String>, truth: &[Option<[f32; 3]>]) {
+    /// One image: the camera found and its X̂ (`Err`: why it did not
+    /// register) against the true camera and coordinates.
+    pub fn add(
+        &mut self,
+        found: Result<Registered<'_>, String>,
+        true_camera: &PinholeCamera,
+        truth: &[Option<[f32; 3]>],
+    ) {
         self.images += 1;
         self.surface += truth.iter().filter(|t| t.is_some()).count();
         match found {
-            Ok(coords) => {
+            Ok((camera, coords)) => {
+                let (a, b) = (camera.centre(), true_camera.centre());
+                let off = (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt();
+                self.pose_errors_m.push(off);
                 for (x, t) in coords.iter().zip(truth) {
                     if let (Some(x), Some(t)) = (x, t) {
                         let d = (0..3).map(|k| (x[k] - t[k]).powi(2)).sum::<f32>().sqrt();
@@ -65,7 +83,7 @@ impl CoordScore {
         }
     }
 
-    pub fn row(self, span_months: u32, branch: &'static str, seconds: f64) -> LocalizationRow {
+    pub fn row(self, span_months: u32, branch: String, seconds: f64) -> LocalizationRow {
         LocalizationRow {
             span_months,
             branch,
@@ -78,23 +96,62 @@ impl CoordScore {
             },
             recall_5cm: self.hits as f64 / self.surface.max(1) as f64,
             seconds_per_image: seconds / self.images.max(1) as f64,
+            pose_error_mm: 1000.0 * median(self.pose_errors_m),
             failures: self.failures,
         }
     }
 }
 
-/// Localizes `epoch`'s images with `branch`; the refined cameras (the prior
-/// where registration failed) come back with the row.
+/// NaN for none.
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    match v.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => v[n / 2],
+        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
+    }
+}
+
+/// What each image is registered against.
+#[derive(Clone, Copy, Debug)]
+pub enum Reference<'a> {
+    /// The twin's render alone, as the seed does.
+    Render,
+    /// The render coloured through the nearest of these earlier photographs.
+    Photographs(&'a [InputView]),
+}
+
+impl Reference<'_> {
+    pub fn view(&self, twin: &TrainedField, camera: &PinholeCamera) -> ReferenceView {
+        match self {
+            Reference::Render => twin_view(twin, camera, MIN_OPACITY),
+            Reference::Photographs(photos) => photographed_twin_view(
+                twin,
+                photos,
+                &PhotographChoice::default(),
+                camera,
+                MIN_OPACITY,
+            ),
+        }
+    }
+}
+
+/// Opacity from which a rendered pixel has a world point.
+pub const MIN_OPACITY: f32 = 0.5;
+
+/// Localizes `epoch`'s images with `branch` against `reference`; the refined
+/// cameras (`None` where registration failed) come back with the row.
 pub fn localize_epoch(
     twin: &TrainedField,
     epoch: &EpochData,
     branch: Branch,
+    reference: Reference<'_>,
 ) -> (LocalizationRow, Vec<Option<PinholeCamera>>) {
     let cfg = LocalizeConfig {
         branch,
         ..LocalizeConfig::default()
     };
-    let render = |c: &PinholeCamera| ReferenceView::from_rendered(c, render_view(twin, c), 0.5);
+    let render = |c: &PinholeCamera| reference.view(twin, c);
     let mut score = CoordScore::default();
     let mut cameras = Vec::new();
     let mut seconds = 0.0;
@@ -103,13 +160,14 @@ pub fn localize_epoch(
         let found = localize(&view.image, prior, &render, &cfg);
         seconds += start.elapsed().as_secs_f64();
         match &found {
-            Ok(l) => score.add(Ok(&l.coords), truth),
-            Err(e) => score.add(Err(e.to_string()), truth),
+            Ok(l) => score.add(Ok((&l.camera, &l.coords)), &view.camera, truth),
+            Err(e) => score.add(Err(e.to_string()), &view.camera, truth),
         }
         cameras.push(found.ok().map(|l| l.camera));
     }
-    (
-        score.row(epoch.month, branch_name(branch), seconds),
-        cameras,
-    )
+    let name = match reference {
+        Reference::Render => format!("{}, render", branch_name(branch)),
+        Reference::Photographs(_) => branch_name(branch).to_string(),
+    };
+    (score.row(epoch.month, name, seconds), cameras)
 }

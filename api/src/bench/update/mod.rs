@@ -24,7 +24,7 @@ use twinvault_ingest::synth::Scene;
 use crate::output::Output;
 use change::{ChangeRow, sweep};
 use data::{EpochData, synthesise};
-use localization::{LocalizationRow, localize_epoch};
+use localization::{LocalizationRow, Reference, localize_epoch};
 use peer::{localize_epoch_opencv, opencv_python};
 use table3::{Table3Row, table3};
 
@@ -151,17 +151,20 @@ fn measure_scene(
             "bench update: {name}: epoch month {}: localizing",
             epoch.month
         );
+        let photographs = Reference::Photographs(&epochs[0].views);
         let mut fused_cameras = Vec::new();
         for branch in [Branch::Spatial, Branch::Frequency, Branch::Fused] {
-            let (row, cams) = localize_epoch(&parent, epoch, branch);
+            let (row, cams) = localize_epoch(&parent, epoch, branch, photographs);
             if branch == Branch::Fused {
                 fused_cameras = cams;
             }
             localization.push(row);
         }
+        localization.push(localize_epoch(&parent, epoch, Branch::Fused, Reference::Render).0);
         if let Some((python, scratch)) = &peer {
             let dir = scratch.join(format!("month_{:02}", epoch.month));
-            localization.push(localize_epoch_opencv(python, &parent, epoch, &dir)?);
+            let row = localize_epoch_opencv(python, &parent, photographs, epoch, &dir)?;
+            localization.push(row);
         }
         // Change and update against the twin as followed so far, at the poses found.
         let inputs: Vec<InputView> = epoch
@@ -207,7 +210,7 @@ fn measure_scene(
             changed_fraction: flagged as f64 / pixels.max(1) as f64,
             trainable_bricks: fit.trainable_brick_count(),
             total_bricks: fit.trainable_bricks.len(),
-            new_bytes_ratio: table3::new_bytes(&twin, &fit.trained).ratio(),
+            new_bytes_ratio: table3::new_bytes(&twin, &fit.trained, fit.brick_size).ratio(),
             seconds,
         });
         twin = fit.trained;
@@ -235,6 +238,28 @@ pub(crate) fn evidence_only() -> ReconstructOptions {
     }
 }
 
+/// Failures of one shape (the same words, other figures) with how many
+/// images gave one: the first of them stands for the rest.
+fn tally(failures: &[String]) -> Vec<(&str, usize)> {
+    let shape = |f: &str| -> Vec<String> {
+        f.split_whitespace()
+            .map(|w| match w.chars().any(|c| c.is_ascii_digit()) {
+                true => "#".to_string(),
+                false => w.to_string(),
+            })
+            .collect()
+    };
+    let mut out: Vec<(&str, Vec<String>, usize)> = Vec::new();
+    for f in failures {
+        let s = shape(f);
+        match out.iter_mut().find(|(_, t, _)| *t == s) {
+            Some((_, _, n)) => *n += 1,
+            None => out.push((f, s, 1)),
+        }
+    }
+    out.into_iter().map(|(f, _, n)| (f, n)).collect()
+}
+
 fn print_scene(r: &SceneReport) {
     println!(
         "{} ({}x{}): parent twin in {:.0} s",
@@ -245,15 +270,20 @@ fn print_scene(r: &SceneReport) {
     );
     for l in &r.localization {
         println!(
-            "    {:>2} months {:<9} registered {}/{}  MAE {:>8.1} mm  recall@5cm {:.3}  {:.2} s/image",
+            "    {:>2} months {:<15} registered {}/{}  pose {:>6.1} mm  MAE {:>8.1} mm  recall@5cm {:.3}  {:.2} s/image",
             l.span_months,
             l.branch,
             l.registered,
             l.images,
+            l.pose_error_mm,
             l.mae_mm,
             l.recall_5cm,
             l.seconds_per_image
         );
+        for (why, count) in tally(&l.failures) {
+            let eg = if count > 1 { "e.g. " } else { "" };
+            println!("         {count} failed: {eg}{why}");
+        }
     }
     println!(
         "  change masks against geometric ground truth (goal: F1 >= 0.88 at kappa 2.5, above fixed)"
@@ -279,8 +309,9 @@ fn print_scene(r: &SceneReport) {
     println!("  Table 3 (goal at 5 %: time <= 6.5 % of full, dPSNR >= -0.3 dB, new bytes <= 8 %)");
     for t in &r.table3 {
         println!(
-            "    {:>4.0} %: {} iterations, {:.1} s ({:.3} of full), peak {:.0} MB, PSNR {:.2} dB vs full {:.2} (d {:+.2}), new bytes {:.3}",
+            "    {:>4.0} %, {:>2}³ bricks: {} iterations, {:.1} s ({:.3} of full), peak {:.0} MB, PSNR {:.2} dB vs full {:.2} (d {:+.2}), new bytes {:.3}",
             100.0 * t.ratio,
+            t.brick_size,
             t.iterations,
             t.seconds,
             t.time_ratio,
@@ -289,6 +320,27 @@ fn print_scene(r: &SceneReport) {
             t.full_psnr_db,
             t.delta_psnr_db,
             t.new_bytes_ratio
+        );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::tally;
+
+    #[test]
+    fn failures_that_differ_only_in_their_figures_are_counted_together() {
+        let failures = [
+            "only 16 of 87 matches agree on one pose, 40 needed".to_string(),
+            "only 11 matches on the twin, 12 needed".to_string(),
+            "only 37 of 139 matches agree on one pose, 56 needed".to_string(),
+        ];
+        assert_eq!(
+            tally(&failures),
+            [
+                ("only 16 of 87 matches agree on one pose, 40 needed", 2),
+                ("only 11 matches on the twin, 12 needed", 1),
+            ]
         );
     }
 }

@@ -1,6 +1,8 @@
 //! The peer of the seed's Table 2: OpenCV (PyPI `opencv-python-headless`)
-//! SIFT matching of each new image against the twin rendered at its prior,
-//! `solvePnPRansac` on the render's world points, then X̂ rendered from the
+//! SIFT matching of each new image against the same reference view the
+//! project's branches get at its prior (the twin's render coloured through
+//! the nearest earlier photograph), `solvePnPRansac` on that view's world
+//! points, then X̂ rendered from the
 //! twin at the pose it found and scored exactly as the project's own branches
 //! are. The matching runs in `tools/peer/opencv_localize.py` under the
 //! project's venv; the package is installed there on first use.
@@ -12,18 +14,14 @@ use std::time::Instant;
 use anyhow::Context;
 use twinvault_compute::field::{PinholeCamera, TrainedField};
 use twinvault_compute::inputs::encode_png;
-use twinvault_compute::localize::ReferenceView;
-use twinvault_compute::reconstruct::render_view;
+use twinvault_compute::jobs::registration::twin_view;
 use twinvault_ingest::synth::npy_f32;
 
 use super::data::EpochData;
-use super::localization::{CoordScore, LocalizationRow};
+use super::localization::{CoordScore, LocalizationRow, MIN_OPACITY, Reference};
 
 /// The pinned wheel, installed into the project's venv when missing.
 pub const OPENCV: &str = "opencv-python-headless==4.10.0.84";
-
-/// Opacity from which a rendered pixel has a world point (as for the branches).
-const MIN_OPACITY: f32 = 0.5;
 
 fn venv_python() -> PathBuf {
     let venv = std::env::var_os("TWINVAULT_VENV")
@@ -69,18 +67,19 @@ pub fn opencv_python() -> Result<PathBuf, String> {
     }
 }
 
-/// Localizes `epoch` with the OpenCV peer against `twin`, using `scratch` for
-/// the files it exchanges with the script.
+/// Localizes `epoch` with the OpenCV peer against `twin` seen as `reference`
+/// shows it, using `scratch` for the files it exchanges with the script.
 pub fn localize_epoch_opencv(
     python: &Path,
     twin: &TrainedField,
+    reference: Reference<'_>,
     epoch: &EpochData,
     scratch: &Path,
 ) -> anyhow::Result<LocalizationRow> {
     std::fs::create_dir_all(scratch)?;
     let mut images = Vec::new();
     for (i, (view, prior)) in epoch.views.iter().zip(&epoch.priors).enumerate() {
-        let reference = ReferenceView::from_rendered(prior, render_view(twin, prior), MIN_OPACITY);
+        let reference = reference.view(twin, prior);
         let (image, render, coords) = (
             scratch.join(format!("{i}_new.png")),
             scratch.join(format!("{i}_twin.png")),
@@ -128,19 +127,20 @@ pub fn localize_epoch_opencv(
         out.display()
     );
     let mut score = CoordScore::default();
-    for ((r, prior), truth) in found.iter().zip(&epoch.priors).zip(&epoch.coords) {
+    let truths = epoch.views.iter().zip(&epoch.coords);
+    for ((r, prior), (view, truth)) in found.iter().zip(&epoch.priors).zip(truths) {
         match serde_json::from_value::<[[f64; 4]; 4]>(r["c2w"].clone()) {
             Ok(c2w) => {
                 let camera = PinholeCamera { c2w, ..*prior };
-                let view =
-                    ReferenceView::from_rendered(&camera, render_view(twin, &camera), MIN_OPACITY);
-                score.add(Ok(&view.coords), truth);
+                let coords = twin_view(twin, &camera, MIN_OPACITY).coords;
+                score.add(Ok((&camera, &coords)), &view.camera, truth);
             }
             Err(_) => score.add(
                 Err(r["failure"].as_str().unwrap_or("no pose").to_string()),
+                &view.camera,
                 truth,
             ),
         }
     }
-    Ok(score.row(epoch.month, "opencv-sift", seconds))
+    Ok(score.row(epoch.month, "opencv-sift".into(), seconds))
 }

@@ -20,10 +20,15 @@ use crate::bench::{peak_mb, reset_peak};
 
 /// Shares of each image the local window covers.
 pub const RATIOS: [f64; 3] = [0.05, 0.15, 0.30];
+/// The design's example brick edge: the 5 % row runs again in it, beside
+/// the edge fields are stored in.
+pub const DESIGN_BRICK: usize = 16;
 
 #[derive(Debug, Serialize)]
 pub struct Table3Row {
     pub ratio: f64,
+    /// Brick edge, voxels, of the trainable bricks and of the byte count.
+    pub brick_size: usize,
     pub iterations: usize,
     pub seconds: f64,
     pub time_ratio: f64,
@@ -44,7 +49,6 @@ pub struct Table3Row {
     pub new_bytes_ratio: f64,
 }
 
-/// Bytes of the bricks that differ between two fields of one geometry.
 #[derive(Clone, Copy, Debug)]
 pub struct NewBytes {
     pub new: usize,
@@ -57,9 +61,10 @@ impl NewBytes {
     }
 }
 
-pub fn new_bytes(parent: &TrainedField, child: &TrainedField) -> NewBytes {
-    let a = cut_bricks(&parent.field.grid, BRICK_SIZE);
-    let b = cut_bricks(&child.field.grid, BRICK_SIZE);
+/// Bytes of the `brick_size`³ bricks that differ between two fields of one geometry.
+pub fn new_bytes(parent: &TrainedField, child: &TrainedField, brick_size: usize) -> NewBytes {
+    let a = cut_bricks(&parent.field.grid, brick_size);
+    let b = cut_bricks(&child.field.grid, brick_size);
     NewBytes {
         new: a
             .iter()
@@ -154,7 +159,8 @@ pub fn table3(
     let cfg = EvidenceConfig::default();
     let evidence = gather_evidence(parent, &views, &cfg);
     let mut rows = Vec::new();
-    for ratio in RATIOS {
+    let cases = RATIOS.iter().map(|&r| (r, BRICK_SIZE));
+    for (ratio, brick_size) in cases.chain([(RATIOS[0], DESIGN_BRICK)]) {
         let update_views: Vec<UpdateView> = views
             .iter()
             .zip(&evidence)
@@ -165,6 +171,7 @@ pub fn table3(
             })
             .collect();
         let mut update = update_options(quick);
+        update.brick_size = brick_size;
         // The window is the rectangle itself, so its share of the rays is `ratio`.
         update.window_margin_px = 0;
         reset_peak();
@@ -173,9 +180,10 @@ pub fn table3(
         let seconds = start.elapsed().as_secs_f64();
         let peak = peak_mb();
         let (psnr_db, matched_db) = mean_psnr(&fit.trained, &held_out);
-        let bytes = new_bytes(parent, &fit.trained);
+        let bytes = new_bytes(parent, &fit.trained, brick_size);
         rows.push(Table3Row {
             ratio,
+            brick_size,
             iterations: fit.iterations,
             seconds,
             time_ratio: seconds / full_seconds.max(1e-9),
