@@ -227,7 +227,15 @@ fn a_twin_with_no_colour_registers_through_the_photographs_it_was_made_from() {
     render_only.options.photographs = None;
     let err = run_update(&store, &render_only, &mut |_| {}).unwrap_err();
     assert!(matches!(err, ComputeError::NotRegistered { .. }), "{err}");
-    run_update(&store, &update_job(None), &mut |_| {}).expect("registers");
+    let r = run_update(&store, &update_job(None), &mut |_| {}).expect("registers");
+    // The next epoch registers against the same survey-posed photographs (the
+    // stations 6 cm off the cameras), not this update's registered images.
+    let head = store.version(&r.version.parse().unwrap()).unwrap();
+    let photos = epoch::reference_photographs(&store, &head).unwrap();
+    assert_eq!(photos.len(), 3);
+    for (p, t) in photos.iter().zip(true_cameras()) {
+        assert!((p.camera.centre()[0] - t.centre()[0] - 0.06).abs() < 1e-9);
+    }
     let version = RegisteredVersion::load(&store, "br", VersionChoice::Rev("main")).unwrap();
     let found = version.cameras().unwrap();
     assert_eq!(found.len(), 3);

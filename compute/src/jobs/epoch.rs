@@ -135,29 +135,22 @@ fn decode_image(store: &Store, id: &ObjectId, what: &str) -> Result<(Image, Obje
     Ok((image, blob, decoded))
 }
 
-/// The photographs `version` was made from, each at the best camera known:
-/// an update's images at the poses its registration found, else its epoch's
-/// frames that carry a survey-grade reference pose (a prior alone is too
-/// rough to register other images against). Localization of a later epoch
-/// colours the twin with them (`ReferenceView::through_photograph`).
-pub fn version_photographs(store: &Store, version: &TwinVersion) -> Result<Vec<InputView>> {
-    let mut out = Vec::new();
-    if !version.registrations.is_empty() {
-        for r in &version.registrations {
-            let what = format!("registration of {}", r.file_name);
-            let Some(id) = ObjectId::from_ref(r.image.as_ref())? else {
-                continue;
-            };
-            let (_, _, image) = decode_image(store, &id, &what)?;
-            let pose = r.refined_pose.as_ref().and_then(pose_matrix);
-            let Some(pose) = pose else { continue };
-            let k = r.intrinsics.unwrap_or_default();
-            let camera = camera(&k, &pose).map_err(|e| ComputeError::invalid(&what, e))?;
-            out.push(InputView { camera, image });
-        }
-        return Ok(out);
+/// The photographs a later epoch registers against: the frames with a
+/// survey-grade reference pose of the epoch that `version`'s lineage was
+/// reconstructed from. Updates are followed back to it, since registering
+/// against an update's own registered images would carry each epoch's pose
+/// error into the next, and over a concession's decades the errors add up.
+/// Empty when the lineage starts from no epoch (an imported twin).
+pub fn reference_photographs(store: &Store, version: &TwinVersion) -> Result<Vec<InputView>> {
+    let mut root = version.clone();
+    while !root.registrations.is_empty() {
+        let Some(parent) = ObjectId::from_ref(root.parents.first())? else {
+            return Ok(Vec::new());
+        };
+        root = store.version(&parent)?;
     }
-    let Some(epoch_id) = ObjectId::from_ref(version.epoch.as_ref())? else {
+    let mut out = Vec::new();
+    let Some(epoch_id) = ObjectId::from_ref(root.epoch.as_ref())? else {
         return Ok(out);
     };
     let epoch: Epoch = store.objects().get_record(&epoch_id)?;

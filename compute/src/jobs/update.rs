@@ -16,7 +16,7 @@ use twinvault_store::bricks::changed_bricks;
 use twinvault_store::tiles::{changed_tiles, read_mesh, write_mesh};
 use twinvault_store::{NewVersion, RefKind, Store};
 
-use super::epoch::{EpochViews, StartPose, load_epoch, version_photographs};
+use super::epoch::{EpochViews, StartPose, load_epoch, reference_photographs};
 use super::reconstruct::{MESH_TILE_M, MetricValue, check_cancel};
 use super::registration::{photographed_twin_view, registration_record, twin_view};
 use super::stored::{read_field, stored_brick_size, write_field};
@@ -151,7 +151,7 @@ pub fn run_update(
         ..ReconstructOptions::default()
     };
     let photographs = match o.photographs {
-        Some(_) => version_photographs(store, &parent_version)?,
+        Some(_) => reference_photographs(store, &parent_version)?,
         None => Vec::new(),
     };
     let mut inputs = Vec::with_capacity(epoch.views.len());
