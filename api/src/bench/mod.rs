@@ -58,7 +58,12 @@ pub fn run(cmd: &BenchCommand, out: Output) -> anyhow::Result<()> {
             };
             reconstruct::run(&table, dir.as_deref(), out)
         }
-        BenchCommand::Update { quick, dir, scenes } => {
+        BenchCommand::Update {
+            quick,
+            dir,
+            scenes,
+            reuse_parent,
+        } => {
             let scenes = scenes
                 .iter()
                 .map(|s| {
@@ -66,7 +71,13 @@ pub fn run(cmd: &BenchCommand, out: Output) -> anyhow::Result<()> {
                         .map_err(|e: String| anyhow::anyhow!("--scenes: {e}"))
                 })
                 .collect::<anyhow::Result<Vec<_>>>()?;
-            update::run(*quick, dir.as_deref(), &scenes, out)
+            let bench = update::UpdateBench {
+                quick: *quick,
+                dir: dir.as_deref(),
+                reuse_parent: *reuse_parent,
+                scenes: &scenes,
+            };
+            update::run(&bench, out)
         }
         BenchCommand::Diagnose {
             cases,

@@ -351,6 +351,10 @@ pub enum BenchCommand {
         /// Scenes, comma-separated.
         #[arg(long, value_delimiter = ',', default_value = "bridge,tunnel")]
         scenes: Vec<String>,
+        /// Load the epoch-0 twin an earlier run kept under --dir when it was built
+        /// from the same images and options (not after a change to the reconstruction code).
+        #[arg(long, requires = "dir")]
+        reuse_parent: bool,
     },
     /// Table 1 of the seed: reconstruction quality at 2, 3 and 5 views, with ablations.
     Reconstruct {

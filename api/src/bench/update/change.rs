@@ -7,6 +7,8 @@ use twinvault_compute::change::{ChangeConfig, MaskScore, detect, detect_fixed};
 use twinvault_compute::field::TrainView;
 use twinvault_compute::update::ViewEvidence;
 
+use super::localization::median;
+
 /// κ of equation 16 swept, the seed's 2.5 in the middle.
 pub const KAPPAS: [f32; 5] = [1.5, 2.0, 2.5, 3.0, 3.5];
 
@@ -77,4 +79,42 @@ pub fn sweep(
         pixels,
     ));
     rows
+}
+
+/// What equation 15 has to work with on one span: how much of the truly
+/// changed surface has an X̂ at all, and the deviation on and off it.
+#[derive(Debug, Serialize)]
+pub struct EvidenceCoverage {
+    pub span_months: u32,
+    pub changed_pixels: usize,
+    /// Changed pixels with an X̂ (the new epoch matched there) and an X_ref.
+    pub changed_with_deviation: usize,
+    /// Every pixel with both, changed or not.
+    pub pixels_with_deviation: usize,
+    /// Median ‖X̂ − X_ref‖ over changed and unchanged pixels, metres (NaN: none).
+    pub median_deviation_changed_m: f64,
+    pub median_deviation_unchanged_m: f64,
+}
+
+impl EvidenceCoverage {
+    pub fn of(span: u32, evidence: &[ViewEvidence], truth: &[Vec<bool>]) -> Self {
+        let (mut on, mut off) = (Vec::new(), Vec::new());
+        for (e, t) in evidence.iter().zip(truth) {
+            for (d, &changed) in e.change.deviation.iter().zip(t) {
+                match (d, changed) {
+                    (Some(d), true) => on.push(f64::from(*d)),
+                    (Some(d), false) => off.push(f64::from(*d)),
+                    (None, _) => {}
+                }
+            }
+        }
+        Self {
+            span_months: span,
+            changed_pixels: truth.iter().flatten().filter(|c| **c).count(),
+            changed_with_deviation: on.len(),
+            pixels_with_deviation: on.len() + off.len(),
+            median_deviation_changed_m: median(on),
+            median_deviation_unchanged_m: median(off),
+        }
+    }
 }

@@ -4,7 +4,7 @@
 use std::time::Instant;
 
 use serde::Serialize;
-use twinvault_compute::field::{PinholeCamera, TrainedField};
+use twinvault_compute::field::{PinholeCamera, TrainedField, VoxelField};
 use twinvault_compute::jobs::registration::{photographed_twin_view, twin_view};
 use twinvault_compute::localize::{
     Branch, LocalizeConfig, PhotographChoice, ReferenceView, localize,
@@ -24,6 +24,11 @@ pub struct LocalizationRow {
     pub mae_mm: f64,
     /// Share of every true-surface pixel (failed images included) whose X̂ is within 5 cm.
     pub recall_5cm: f64,
+    /// The same two over the true points inside the twin's box: the asset.
+    /// The background beyond the box (hillsides, the far bank) is in the
+    /// images but not in the twin, and its X̂ is the box's edge, metres off.
+    pub mae_in_box_mm: f64,
+    pub recall_5cm_in_box: f64,
     pub seconds_per_image: f64,
     /// Median distance of the registered cameras' centres from the true ones.
     pub pose_error_mm: f64,
@@ -42,19 +47,53 @@ pub fn branch_name(b: Branch) -> &'static str {
 /// A registered image: the camera found and X̂ per pixel.
 pub type Registered<'a> = (&'a PinholeCamera, &'a [Option<[f32; 3]>]);
 
-/// X̂ scored against the true coordinates, image by image.
+/// Sums for MAE and recall over one set of pixels.
 #[derive(Debug, Default)]
-pub struct CoordScore {
+struct Tally {
     abs_sum: f64,
     scored: usize,
     hits: usize,
     surface: usize,
+}
+
+impl Tally {
+    fn mae_mm(&self) -> f64 {
+        if self.scored == 0 {
+            f64::NAN
+        } else {
+            1000.0 * self.abs_sum / self.scored as f64
+        }
+    }
+
+    fn recall(&self) -> f64 {
+        self.hits as f64 / self.surface.max(1) as f64
+    }
+}
+
+/// X̂ scored against the true coordinates, image by image, over every pixel
+/// and over those whose true point is inside the twin's box.
+#[derive(Debug)]
+pub struct CoordScore<'a> {
+    twin: &'a VoxelField,
+    all: Tally,
+    in_box: Tally,
     failures: Vec<String>,
     images: usize,
     pose_errors_m: Vec<f64>,
 }
 
-impl CoordScore {
+impl<'a> CoordScore<'a> {
+    pub fn new(twin: &'a VoxelField) -> Self {
+        Self {
+            twin,
+            all: Tally::default(),
+            in_box: Tally::default(),
+            failures: Vec::new(),
+            images: 0,
+            pose_errors_m: Vec::new(),
+        }
+    }
+
     /// One image: the camera found and its X̂ (`Err`: why it did not
     /// register) against the true camera and coordinates.
     pub fn add(
@@ -64,7 +103,10 @@ impl CoordScore {
         truth: &[Option<[f32; 3]>],
     ) {
         self.images += 1;
-        self.surface += truth.iter().filter(|t| t.is_some()).count();
+        for t in truth.iter().flatten() {
+            self.all.surface += 1;
+            self.in_box.surface += usize::from(self.twin.corners(*t).is_some());
+        }
         match found {
             Ok((camera, coords)) => {
                 let (a, b) = (camera.centre(), true_camera.centre());
@@ -73,9 +115,15 @@ impl CoordScore {
                 for (x, t) in coords.iter().zip(truth) {
                     if let (Some(x), Some(t)) = (x, t) {
                         let d = (0..3).map(|k| (x[k] - t[k]).powi(2)).sum::<f32>().sqrt();
-                        self.abs_sum += f64::from(d);
-                        self.scored += 1;
-                        self.hits += usize::from(d <= 0.05);
+                        let inside = self.twin.corners(*t).is_some();
+                        for tally in [Some(&mut self.all), inside.then_some(&mut self.in_box)]
+                            .into_iter()
+                            .flatten()
+                        {
+                            tally.abs_sum += f64::from(d);
+                            tally.scored += 1;
+                            tally.hits += usize::from(d <= 0.05);
+                        }
                     }
                 }
             }
@@ -89,12 +137,10 @@ impl CoordScore {
             branch,
             images: self.images,
             registered: self.images - self.failures.len(),
-            mae_mm: if self.scored == 0 {
-                f64::NAN
-            } else {
-                1000.0 * self.abs_sum / self.scored as f64
-            },
-            recall_5cm: self.hits as f64 / self.surface.max(1) as f64,
+            mae_mm: self.all.mae_mm(),
+            recall_5cm: self.all.recall(),
+            mae_in_box_mm: self.in_box.mae_mm(),
+            recall_5cm_in_box: self.in_box.recall(),
             seconds_per_image: seconds / self.images.max(1) as f64,
             pose_error_mm: 1000.0 * median(self.pose_errors_m),
             failures: self.failures,
@@ -103,7 +149,7 @@ impl CoordScore {
 }
 
 /// NaN for none.
-fn median(mut v: Vec<f64>) -> f64 {
+pub fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     match v.len() {
         0 => f64::NAN,
@@ -152,7 +198,7 @@ pub fn localize_epoch(
         ..LocalizeConfig::default()
     };
     let render = |c: &PinholeCamera| reference.view(twin, c);
-    let mut score = CoordScore::default();
+    let mut score = CoordScore::new(&twin.field);
     let mut cameras = Vec::new();
     let mut seconds = 0.0;
     for ((view, prior), truth) in epoch.views.iter().zip(&epoch.priors).zip(&epoch.coords) {
@@ -170,4 +216,60 @@ pub fn localize_epoch(
         Reference::Photographs(_) => branch_name(branch).to_string(),
     };
     (score.row(epoch.month, name, seconds), cameras)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn points_beyond_the_twins_box_count_in_every_pixel_figure_but_not_in_the_boxs() {
+        // A 1 m box at the origin; a camera somewhere in front of it.
+        let twin = VoxelField::empty([11, 11, 11], [0.0, 0.0, 0.0], 0.1, 1e-4);
+        let camera = PinholeCamera {
+            fx: 10.0,
+            fy: 10.0,
+            cx: 1.0,
+            cy: 1.0,
+            width: 2,
+            height: 2,
+            c2w: [
+                [1.0, 0.0, 0.0, 0.5],
+                [0.0, 1.0, 0.0, 0.5],
+                [0.0, 0.0, 1.0, -2.0],
+                [0.0, 0.0, 0.0, 1.0],
+            ],
+        };
+        // In the box: 2 cm and 10 cm off; beyond it, a hillside 3 m off; no surface.
+        let truth = [
+            Some([0.5, 0.5, 0.5]),
+            Some([0.2, 0.8, 0.9]),
+            Some([0.5, 0.5, 9.0]),
+            None,
+        ];
+        let found = [
+            Some([0.5, 0.5, 0.52]),
+            Some([0.3, 0.8, 0.9]),
+            Some([0.5, 0.5, 6.0]),
+            None,
+        ];
+        let mut score = CoordScore::new(&twin);
+        score.add(Ok((&camera, &found)), &camera, &truth);
+        // A second image that failed still counts its surface in the recall.
+        score.add(Err("no pose".into()), &camera, &truth);
+        let row = score.row(12, "fused".into(), 1.0);
+        assert!(
+            (row.mae_mm - (20.0 + 100.0 + 3000.0) / 3.0).abs() < 0.5,
+            "{}",
+            row.mae_mm
+        );
+        assert!(
+            (row.mae_in_box_mm - 60.0).abs() < 0.5,
+            "{}",
+            row.mae_in_box_mm
+        );
+        assert!((row.recall_5cm - 1.0 / 6.0).abs() < 1e-9);
+        assert!((row.recall_5cm_in_box - 1.0 / 4.0).abs() < 1e-9);
+        assert_eq!((row.images, row.registered), (2, 1));
+    }
 }

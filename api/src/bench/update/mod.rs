@@ -7,6 +7,7 @@
 mod change;
 mod data;
 mod localization;
+mod parent;
 mod peer;
 mod table3;
 
@@ -15,16 +16,17 @@ use std::time::Instant;
 
 use serde::Serialize;
 use twinvault_compute::localize::Branch;
-use twinvault_compute::reconstruct::{InputView, ReconstructOptions, prepare_views, reconstruct};
+use twinvault_compute::reconstruct::{InputView, ReconstructOptions, prepare_views};
 use twinvault_compute::update::{
     EvidenceConfig, UpdateConfig, UpdateView, gather_evidence, local_update,
 };
 use twinvault_ingest::synth::Scene;
 
 use crate::output::Output;
-use change::{ChangeRow, sweep};
+use change::{ChangeRow, EvidenceCoverage, sweep};
 use data::{EpochData, synthesise};
 use localization::{LocalizationRow, Reference, localize_epoch};
+use parent::parent_twin;
 use peer::{localize_epoch_opencv, opencv_python};
 use table3::{Table3Row, table3};
 
@@ -44,8 +46,12 @@ pub struct SceneReport {
     pub scene: &'static str,
     pub image_size: [usize; 2],
     pub parent_seconds: f64,
+    /// The parent was loaded from an earlier run's `--dir` (`--reuse-parent`).
+    pub parent_reused: bool,
     pub localization: Vec<LocalizationRow>,
     pub change: Vec<ChangeRow>,
+    /// Per span, how much of the changed surface the new epoch's X̂ reaches.
+    pub evidence: Vec<EvidenceCoverage>,
     pub chain: Vec<ChainRow>,
     pub table3: Vec<Table3Row>,
 }
@@ -71,7 +77,21 @@ pub(crate) fn update_options(quick: bool) -> UpdateConfig {
     u
 }
 
-pub fn run(quick: bool, dir: Option<&Path>, scenes: &[Scene], out: Output) -> anyhow::Result<()> {
+/// What `twinvault bench update` runs.
+pub struct UpdateBench<'a> {
+    pub quick: bool,
+    pub dir: Option<&'a Path>,
+    pub reuse_parent: bool,
+    pub scenes: &'a [Scene],
+}
+
+pub fn run(bench: &UpdateBench<'_>, out: Output) -> anyhow::Result<()> {
+    let UpdateBench {
+        quick,
+        dir,
+        reuse_parent,
+        scenes,
+    } = *bench;
     let tmp = tempfile::tempdir()?;
     let root = dir.unwrap_or(tmp.path());
     let (w, h) = if quick { (160, 120) } else { (320, 240) };
@@ -90,7 +110,16 @@ pub fn run(quick: bool, dir: Option<&Path>, scenes: &[Scene], out: Output) -> an
             .as_ref()
             .ok()
             .map(|p| (p.as_path(), root.join(scene.name()).join("peer")));
-        let report = measure_scene(scene.name(), &epochs, roi, quick, [w, h], peer)?;
+        let keep = dir.map(|d| d.join(scene.name()).join("parent"));
+        let scene_run = SceneRun {
+            name: scene.name(),
+            roi,
+            quick,
+            size: [w, h],
+            keep: keep.as_deref(),
+            reuse_parent,
+        };
+        let report = measure_scene(&scene_run, &epochs, peer)?;
         if !out.json {
             print_scene(&report);
         }
@@ -118,14 +147,29 @@ pub fn run(quick: bool, dir: Option<&Path>, scenes: &[Scene], out: Output) -> an
     Ok(())
 }
 
-fn measure_scene(
+/// One scene's settings.
+struct SceneRun<'a> {
     name: &'static str,
-    epochs: &[EpochData],
     roi: [[f64; 3]; 2],
     quick: bool,
     size: [usize; 2],
+    /// Where the parent twin is kept between runs.
+    keep: Option<&'a Path>,
+    reuse_parent: bool,
+}
+
+fn measure_scene(
+    run: &SceneRun<'_>,
+    epochs: &[EpochData],
     peer: Option<(&Path, std::path::PathBuf)>,
 ) -> anyhow::Result<SceneReport> {
+    let SceneRun {
+        name,
+        roi,
+        quick,
+        size,
+        ..
+    } = *run;
     let progress = |p: twinvault_compute::field::TrainProgress| {
         if p.iteration % 200 == 1 || p.iteration == p.iterations {
             eprintln!(
@@ -135,14 +179,17 @@ fn measure_scene(
         }
     };
     eprintln!("bench update: {name}: reconstructing epoch 0");
-    let start = Instant::now();
-    let parent = reconstruct(&epochs[0].views, &twin_options(roi, quick), None, &mut {
-        progress
-    })?
-    .trained;
-    let parent_seconds = start.elapsed().as_secs_f64();
+    let kept = parent_twin(
+        &epochs[0].views,
+        &twin_options(roi, quick),
+        run.keep,
+        run.reuse_parent,
+        &mut { progress },
+    )?;
+    let parent = kept.trained;
     let mut localization = Vec::new();
     let mut change = Vec::new();
+    let mut coverage = Vec::new();
     let mut chain = Vec::new();
     let mut twin = parent.clone();
     let evidence_cfg = EvidenceConfig::default();
@@ -183,6 +230,11 @@ fn measure_scene(
             epoch.month
         );
         let evidence = gather_evidence(&twin, &views, &evidence_cfg);
+        coverage.push(EvidenceCoverage::of(
+            epoch.month,
+            &evidence,
+            &epoch.geometric_change,
+        ));
         change.extend(sweep(
             epoch.month,
             &views,
@@ -221,9 +273,11 @@ fn measure_scene(
     Ok(SceneReport {
         scene: name,
         image_size: size,
-        parent_seconds,
+        parent_seconds: kept.seconds,
+        parent_reused: kept.reused,
         localization,
         change,
+        evidence: coverage,
         chain,
         table3,
     })
@@ -261,23 +315,30 @@ fn tally(failures: &[String]) -> Vec<(&str, usize)> {
 }
 
 fn print_scene(r: &SceneReport) {
+    let reused = if r.parent_reused {
+        " (reused from an earlier run on the same inputs)"
+    } else {
+        ""
+    };
     println!(
-        "{} ({}x{}): parent twin in {:.0} s",
+        "{} ({}x{}): parent twin in {:.0} s{reused}",
         r.scene, r.image_size[0], r.image_size[1], r.parent_seconds
     );
     println!(
-        "  localization (goal: fused MAE <= 30 mm at 12 months, recall@5cm >= 0.85, <= 0.6 s/image)"
+        "  localization (goal: fused MAE <= 30 mm at 12 months, recall@5cm >= 0.85, <= 0.6 s/image; in box: true points inside the twin's box)"
     );
     for l in &r.localization {
         println!(
-            "    {:>2} months {:<15} registered {}/{}  pose {:>6.1} mm  MAE {:>8.1} mm  recall@5cm {:.3}  {:.2} s/image",
+            "    {:>2} months {:<15} registered {}/{}  pose {:>6.1} mm  MAE {:>7.1} mm (in box {:>6.1})  recall@5cm {:.3} (in box {:.3})  {:.2} s/image",
             l.span_months,
             l.branch,
             l.registered,
             l.images,
             l.pose_error_mm,
             l.mae_mm,
+            l.mae_in_box_mm,
             l.recall_5cm,
+            l.recall_5cm_in_box,
             l.seconds_per_image
         );
         for (why, count) in tally(&l.failures) {
@@ -288,6 +349,17 @@ fn print_scene(r: &SceneReport) {
     println!(
         "  change masks against geometric ground truth (goal: F1 >= 0.88 at kappa 2.5, above fixed)"
     );
+    for e in &r.evidence {
+        println!(
+            "    {:>2} months: X̂ on {} of {} changed pixels ({} pixels in all), median deviation {:.3} m changed, {:.3} m unchanged",
+            e.span_months,
+            e.changed_with_deviation,
+            e.changed_pixels,
+            e.pixels_with_deviation,
+            e.median_deviation_changed_m,
+            e.median_deviation_unchanged_m
+        );
+    }
     for c in &r.change {
         println!(
             "    {:>2} months {:<12} F1 {:.3}  IoU {:.3}  flagged {:.4}  true {:.4}",

@@ -126,7 +126,7 @@ pub fn localize_epoch_opencv(
         "{}: one result per image expected",
         out.display()
     );
-    let mut score = CoordScore::default();
+    let mut score = CoordScore::new(&twin.field);
     let truths = epoch.views.iter().zip(&epoch.coords);
     for ((r, prior), (view, truth)) in found.iter().zip(&epoch.priors).zip(truths) {
         match serde_json::from_value::<[[f64; 4]; 4]>(r["c2w"].clone()) {
