@@ -292,14 +292,21 @@ pub fn surface(field: &VoxelField, alpha: f32) -> Mesh {
 #[derive(Clone, Debug)]
 pub struct RenderedView {
     pub image: ImageF32,
+    /// The expected depth: smooth across part-opaque pixels, what matching is built on.
     pub depth: Vec<f32>,
+    /// The median depth ([`RayScratch::median_depth`]): on the surface where
+    /// the expectation is pulled toward the box exit; X̂ is read from it.
+    pub median_depth: Vec<f32>,
     pub opacity: Vec<f32>,
 }
+
+/// One rendered pixel: colour, [expected, median] depth, opacity.
+type RenderedPixel = ([f32; 3], [f32; 2], f32);
 
 /// Renders the trained field from `camera`, rows in parallel.
 pub fn render_view(trained: &TrainedField, camera: &PinholeCamera) -> RenderedView {
     let (w, h) = (camera.width, camera.height);
-    let rows: Vec<Vec<([f32; 3], f32, f32)>> = (0..h)
+    let rows: Vec<Vec<RenderedPixel>> = (0..h)
         .into_par_iter()
         .map(|j| {
             let mut scratch = RayScratch::default();
@@ -315,22 +322,25 @@ pub fn render_view(trained: &TrainedField, camera: &PinholeCamera) -> RenderedVi
                         0.5,
                         &mut scratch,
                     );
-                    (o.rgb, o.depth, o.opacity)
+                    (o.rgb, [o.depth, scratch.median_depth()], o.opacity)
                 })
                 .collect()
         })
         .collect();
     let mut image = ImageF32::filled(w, h, 3, 0.0);
     let mut depth = Vec::with_capacity(w * h);
+    let mut median_depth = Vec::with_capacity(w * h);
     let mut opacity = Vec::with_capacity(w * h);
-    for (k, (rgb, d, a)) in rows.into_iter().flatten().enumerate() {
+    for (k, (rgb, [d, m], a)) in rows.into_iter().flatten().enumerate() {
         image.data[k * 3..k * 3 + 3].copy_from_slice(&rgb.map(|c| c.clamp(0.0, 1.0)));
         depth.push(d);
+        median_depth.push(m);
         opacity.push(a);
     }
     RenderedView {
         image,
         depth,
+        median_depth,
         opacity,
     }
 }

@@ -82,6 +82,22 @@ pub struct RayScratch {
     background: Option<(BgTaps, [f32; BG_CHANNELS], f32, f32)>,
 }
 
+impl RayScratch {
+    /// The last ray's median depth, metres: where half of its light has been
+    /// stopped, the box exit when less than half is. Unlike the expected depth
+    /// this is not pulled toward the exit by the light that gets through, so
+    /// a pixel 60 % opaque still lands on its surface.
+    pub fn median_depth(&self) -> f32 {
+        let Some((_, _, _, t_far)) = self.background else {
+            return 0.0;
+        };
+        self.samples
+            .iter()
+            .find(|s| s.transmittance * (1.0 - s.alpha) <= 0.5)
+            .map_or(t_far, |s| s.t)
+    }
+}
+
 /// Samples less opaque than this are skipped.
 const MIN_ALPHA: f32 = 1e-6;
 

@@ -417,3 +417,57 @@ fn colour_total_variation_evens_out_neighbouring_colours() {
     let smoothed = roughness(&train(&views, &config, None, &mut |_| {}).unwrap());
     assert!(smoothed < 0.1 * plain, "roughness {plain} -> {smoothed}");
 }
+
+/// A column of voxels along z whose slab `z_lo..z_hi` has raw density `raw`.
+fn slab_ray_field(slabs: &[(usize, usize, f32)]) -> VoxelField {
+    let mut f = VoxelField::empty([3, 3, 40], [-0.15, -0.15, 0.0], 0.1, 0.01);
+    f.grid
+        .data
+        .iter_mut()
+        .step_by(CHANNELS)
+        .for_each(|d| *d = -30.0);
+    for &(lo, hi, raw) in slabs {
+        for z in lo..hi {
+            for y in 0..3 {
+                for x in 0..3 {
+                    let i = f.voxel_index(x, y, z) * CHANNELS + DENSITY;
+                    f.grid.data[i] = raw;
+                }
+            }
+        }
+    }
+    f
+}
+
+#[test]
+fn median_depth_lands_on_a_part_opaque_surface_where_the_expectation_does_not() {
+    let ray = Ray {
+        origin: [0.0, 0.0, -1.0],
+        dir: [0.0, 0.0, 1.0],
+    };
+    let s = RenderSettings {
+        step: 0.02,
+        near: 0.0,
+        min_transmittance: 1e-3,
+    };
+    let bg = Background::new(8, 4);
+    let mut scratch = RayScratch::default();
+    // A thin sheet at z ≈ 1.0–1.2 m that stops about two thirds of the light.
+    let sheet = slab_ray_field(&[(10, 12, 12.0)]);
+    let out = render_ray(&sheet, &bg, None, &ray, &s, 0.5, &mut scratch);
+    assert!(out.opacity > 0.55 && out.opacity < 0.9, "{}", out.opacity);
+    let median = scratch.median_depth() - 1.0;
+    assert!((1.0..=1.25).contains(&median), "median at z {median}");
+    // The expectation gives the third that gets through the box exit (the
+    // last voxel centre, z = 3.95).
+    assert!(
+        out.depth - 1.0 > 1.6,
+        "expected depth at z {}",
+        out.depth - 1.0
+    );
+    // Less than half stopped: the exit, as the expectation's limit.
+    let faint = slab_ray_field(&[(10, 12, -2.0)]);
+    let out = render_ray(&faint, &bg, None, &ray, &s, 0.5, &mut scratch);
+    assert!(out.opacity < 0.5, "{}", out.opacity);
+    assert!((scratch.median_depth() - 4.95).abs() < 1e-4);
+}

@@ -60,6 +60,7 @@ fn bad_input_names_what_is_wrong() {
         camera: *c,
         image: ImageF32::filled(2, 2, 1, 0.0),
         coords: Vec::new(),
+        surface: None,
     };
     let err = localize(&image, &truth(), &broken, &LocalizeConfig::default());
     assert!(

@@ -54,7 +54,7 @@
 //!             coords[y * w + x] = Some(p);
 //!         }
 //!     }
-//!     ReferenceView { camera: *camera, image, coords }
+//!     ReferenceView { camera: *camera, image, coords, surface: None }
 //! };
 //! let mut c2w = [[0.0; 4]; 4];
 //! (0..4).for_each(|k| c2w[k][k] = 1.0);
@@ -105,8 +105,13 @@ pub struct ReferenceView {
     pub camera: PinholeCamera,
     /// RGB or grey, 0–1, the camera's size.
     pub image: ImageF32,
-    /// Row-major world point per pixel, `None` where the twin shows nothing.
+    /// Row-major world point per pixel, `None` where the twin shows nothing:
+    /// what matches are lifted to.
     pub coords: Vec<Option<[f32; 3]>>,
+    /// The twin's surface at the same pixels when it differs from `coords`
+    /// (a field's median depth against its expected one): X̂ is read from it.
+    /// `None`: X̂ is `coords`.
+    pub surface: Option<Vec<Option<[f32; 3]>>>,
 }
 
 /// Which features are matched: one branch alone (the ablation of the seed's

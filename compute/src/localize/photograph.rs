@@ -111,8 +111,11 @@ impl ReferenceView {
         }
         let (w, h) = (camera.width, camera.height);
         let near_edge = dilate(&unreached, w, h, edge_margin_px);
-        for (c, _) in view.coords.iter_mut().zip(near_edge).filter(|(_, e)| *e) {
-            *c = None;
+        for (p, _) in near_edge.iter().enumerate().filter(|(_, e)| **e) {
+            view.coords[p] = None;
+            if let Some(s) = view.surface.as_mut() {
+                s[p] = None;
+            }
         }
         view
     }

@@ -7,7 +7,7 @@ use crate::localize::{LocalizeConfig, localize};
 fn grey_twin(c: &PinholeCamera, depth_scale: f32) -> RenderedView {
     let exact = SCENE.render(c);
     let centre = c.centre();
-    let depth = exact
+    let depth: Vec<f32> = exact
         .coords
         .iter()
         .map(|p| match p {
@@ -25,6 +25,7 @@ fn grey_twin(c: &PinholeCamera, depth_scale: f32) -> RenderedView {
         .collect();
     RenderedView {
         image: ImageF32::filled(c.width, c.height, 1, 0.5),
+        median_depth: depth.clone(),
         depth,
         opacity,
     }

@@ -116,7 +116,7 @@ pub fn localize(
     let confidence = confidence_map(&kept, &model, &pose, &k, &view, cfg);
     Ok(Localization {
         camera,
-        coords: view.coords,
+        coords: view.surface.unwrap_or(view.coords),
         confidence,
         matches: match_count,
         inliers: kept.len(),

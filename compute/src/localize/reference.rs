@@ -13,22 +13,26 @@ impl ReferenceView {
     /// near-opaque pixels (0.9 or more) lie on the surface within a voxel or so.
     pub fn from_rendered(camera: &PinholeCamera, rendered: RenderedView, min_opacity: f32) -> Self {
         let w = camera.width;
-        let coords = rendered
-            .depth
-            .iter()
-            .zip(&rendered.opacity)
-            .enumerate()
-            .map(|(p, (&depth, &opacity))| {
-                (opacity >= min_opacity && depth.is_finite() && depth > 0.0).then(|| {
-                    let ray = camera.ray(p % w, p / w);
-                    std::array::from_fn(|k| ray.origin[k] + depth * ray.dir[k])
+        let points = |depths: &[f32]| -> Vec<Option<[f32; 3]>> {
+            depths
+                .iter()
+                .zip(&rendered.opacity)
+                .enumerate()
+                .map(|(p, (&depth, &opacity))| {
+                    (opacity >= min_opacity && depth.is_finite() && depth > 0.0).then(|| {
+                        let ray = camera.ray(p % w, p / w);
+                        std::array::from_fn(|k| ray.origin[k] + depth * ray.dir[k])
+                    })
                 })
-            })
-            .collect();
+                .collect()
+        };
+        let coords = points(&rendered.depth);
+        let surface = Some(points(&rendered.median_depth));
         Self {
             camera: *camera,
             image: rendered.image,
             coords,
+            surface,
         }
     }
 }
@@ -60,6 +64,7 @@ mod tests {
         opacity[3] = 0.4;
         let rendered = RenderedView {
             image: ImageF32::filled(32, 24, 3, 0.5),
+            median_depth: depth.iter().map(|d| d + 0.1).collect(),
             depth,
             opacity,
         };
@@ -77,6 +82,12 @@ mod tests {
                 "{p:?} vs {expected:?}"
             );
         }
+        // X̂ is read from the median depth, 10 cm farther along the same ray.
+        let surface = view.surface.as_ref().expect("a field's render has both");
+        assert_eq!(surface[3], None);
+        let q = surface[7 * 32 + 20].expect("opaque pixel");
+        let apart = (0..3).map(|k| (q[k] - p[k]).powi(2)).sum::<f32>().sqrt();
+        assert!((apart - 0.1).abs() < 1e-4, "{apart}");
     }
 
     /// A textured slab of voxels at z = 5 m, the kind of twin `render_view` draws.

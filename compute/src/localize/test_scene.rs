@@ -44,6 +44,7 @@ impl Scene {
             camera: *camera,
             image,
             coords,
+            surface: None,
         }
     }
 
