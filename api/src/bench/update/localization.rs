@@ -57,6 +57,13 @@ struct Tally {
 }
 
 impl Tally {
+    /// One pixel whose X̂ is `d` metres from its true point.
+    fn add(&mut self, d: f32) {
+        self.abs_sum += f64::from(d);
+        self.scored += 1;
+        self.hits += usize::from(d <= 0.05);
+    }
+
     fn mae_mm(&self) -> f64 {
         if self.scored == 0 {
             f64::NAN
@@ -103,26 +110,23 @@ impl<'a> CoordScore<'a> {
         truth: &[Option<[f32; 3]>],
     ) {
         self.images += 1;
-        for t in truth.iter().flatten() {
-            self.all.surface += 1;
-            self.in_box.surface += usize::from(self.twin.corners(*t).is_some());
-        }
+        let inside: Vec<bool> = truth
+            .iter()
+            .map(|t| t.is_some_and(|t| self.twin.corners(t).is_some()))
+            .collect();
+        self.all.surface += truth.iter().flatten().count();
+        self.in_box.surface += inside.iter().filter(|i| **i).count();
         match found {
             Ok((camera, coords)) => {
                 let (a, b) = (camera.centre(), true_camera.centre());
                 let off = (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt();
                 self.pose_errors_m.push(off);
-                for (x, t) in coords.iter().zip(truth) {
+                for ((x, t), &inside) in coords.iter().zip(truth).zip(&inside) {
                     if let (Some(x), Some(t)) = (x, t) {
                         let d = (0..3).map(|k| (x[k] - t[k]).powi(2)).sum::<f32>().sqrt();
-                        let inside = self.twin.corners(*t).is_some();
-                        for tally in [Some(&mut self.all), inside.then_some(&mut self.in_box)]
-                            .into_iter()
-                            .flatten()
-                        {
-                            tally.abs_sum += f64::from(d);
-                            tally.scored += 1;
-                            tally.hits += usize::from(d <= 0.05);
+                        self.all.add(d);
+                        if inside {
+                            self.in_box.add(d);
                         }
                     }
                 }
