@@ -73,6 +73,14 @@ pub struct RayGradient {
     /// it gathers a ray's weight into one short interval, a surface, where a
     /// textureless wall would otherwise be fitted by fog spread along the ray.
     pub distortion: f32,
+    /// Weight of the light not stopped near a known surface at `surface_t`
+    /// metres: Σ wᵢ(1 − exp(−(tᵢ − t)²/2s²)) plus what reaches the background,
+    /// s = `surface_sigma`. Unlike the squared error of the expected depth,
+    /// which fog before and behind the surface can meet, only an opaque
+    /// surface at t makes it small.
+    pub surface: f32,
+    pub surface_t: f32,
+    pub surface_sigma: f32,
 }
 
 /// Per-thread storage reused between rays.
@@ -211,6 +219,12 @@ pub fn backward_ray(
     let mut front_suffix = 0f32;
     // Opacity composites 1 per sample and 0 for the background.
     let mut opacity_suffix = 0f32;
+    // What reaches the background counts fully as missing the surface.
+    let mut surface_suffix = t_final;
+    let surface_miss = |t: f32| {
+        let d = (t - grad.surface_t) / grad.surface_sigma;
+        1.0 - (-0.5 * d * d).exp()
+    };
     for (k, s) in scratch.samples.iter().enumerate().rev() {
         let values = [s.colour[0], s.colour[1], s.colour[2], s.colour[3], s.t];
         let keep = s.transmittance * (1.0 - s.alpha);
@@ -224,6 +238,11 @@ pub fn backward_ray(
         }
         if grad.opacity != 0.0 {
             d_sigma += delta * grad.opacity * (keep - opacity_suffix);
+        }
+        if grad.surface != 0.0 {
+            let miss = surface_miss(s.t);
+            d_sigma += delta * grad.surface * (keep * miss - surface_suffix);
+            surface_suffix += s.transmittance * s.alpha * miss;
         }
         for c in 0..VALUES {
             d_sigma += delta * g[c] * (keep * values[c] - suffix[c]);
@@ -259,6 +278,22 @@ pub(super) fn distortion_loss(scratch: &RayScratch, delta: f32) -> f32 {
         l += w[i] * w[i] * delta / 3.0;
     }
     l
+}
+
+/// The surface loss of the last ray `render_ray` drew with `scratch` (see
+/// `RayGradient::surface`, weight 1).
+#[cfg(test)]
+pub(super) fn surface_loss(scratch: &RayScratch, t: f32, sigma: f32) -> f32 {
+    let (_, _, t_final, _) = scratch.background.expect("render_ray ran first");
+    let missed: f32 = scratch
+        .samples
+        .iter()
+        .map(|s| {
+            let d = (s.t - t) / sigma;
+            s.transmittance * s.alpha * (1.0 - (-0.5 * d * d).exp())
+        })
+        .sum();
+    missed + t_final
 }
 
 /// ∂L_dist/∂wᵢ per sample (`None` when the loss is off): the distortion loss

@@ -262,6 +262,9 @@ impl Stage<'_> {
             g.depth = 2.0 * c.depth_weight * (out.depth - t) * scale;
             g.front = c.free_space_weight * scale;
             g.front_cutoff = t - c.front_margin;
+            g.surface = c.surface_weight * scale;
+            g.surface_t = t;
+            g.surface_sigma = c.surface_sigma;
         }
         // The gradient of carve · opacity².
         g.opacity = 2.0 * carve_weight(c, view.rgb[p]) * out.opacity * scale;

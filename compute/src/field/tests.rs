@@ -87,34 +87,29 @@ fn analytic_gradients_match_finite_differences() {
     assert!(checked > 50);
 }
 
-#[test]
-fn distortion_gradient_matches_finite_differences() {
-    let (field, bg) = small_field();
+/// The density gradients `backward_ray` gives for `g` on `diagonal_ray`,
+/// each checked against central differences of `loss`; with the largest.
+fn checked_density_gradients(
+    field: &VoxelField,
+    bg: &Background,
+    g: &RayGradient,
+    loss: &dyn Fn(&VoxelField) -> f32,
+) -> (Vec<f32>, f32) {
     let (ray, s) = diagonal_ray();
-    let weight = 100.0;
-    let g = RayGradient {
-        distortion: weight,
-        ..RayGradient::default()
-    };
-    let loss = |f: &VoxelField| {
-        let mut scratch = RayScratch::default();
-        render_ray(f, &bg, None, &ray, &s, 0.3, &mut scratch);
-        weight * super::render::distortion_loss(&scratch, s.step)
-    };
     let mut scratch = RayScratch::default();
-    render_ray(&field, &bg, None, &ray, &s, 0.3, &mut scratch);
+    render_ray(field, bg, None, &ray, &s, 0.3, &mut scratch);
     let mut grads = GradBuf::new(field.grid.voxel_count(), bg.width * bg.height);
-    backward_ray(&field, &s, &scratch, &g, &mut grads);
+    backward_ray(field, &s, &scratch, g, &mut grads);
+    let density = |v: u32| v as usize * CHANNELS + DENSITY;
     let largest = grads
         .touched()
         .iter()
-        .map(|&v| grads.grid[v as usize * CHANNELS + DENSITY].abs())
+        .map(|&v| grads.grid[density(v)].abs())
         .fold(0f32, f32::max);
     assert!(largest > 1e-3, "largest gradient {largest}");
-    let mut nonzero = 0;
+    let mut analytic = Vec::new();
     for &v in grads.touched().iter() {
-        let i = v as usize * CHANNELS + DENSITY;
-        let h = 1e-2;
+        let (i, h) = (density(v), 1e-2);
         let (mut a, mut b) = (field.clone(), field.clone());
         a.grid.data[i] += h;
         b.grid.data[i] -= h;
@@ -124,9 +119,61 @@ fn distortion_gradient_matches_finite_differences() {
             (fd - an).abs() <= 0.01 * largest + 0.03 * fd.abs(),
             "voxel {v}: fd {fd} analytic {an}"
         );
-        nonzero += usize::from(an.abs() > 0.05 * largest);
+        analytic.push(an);
     }
+    (analytic, largest)
+}
+
+/// `render_ray` on `diagonal_ray` with the scratch it leaves.
+fn diagonal_scratch(field: &VoxelField, bg: &Background) -> RayScratch {
+    let (ray, s) = diagonal_ray();
+    let mut scratch = RayScratch::default();
+    render_ray(field, bg, None, &ray, &s, 0.3, &mut scratch);
+    scratch
+}
+
+#[test]
+fn distortion_gradient_matches_finite_differences() {
+    let (field, bg) = small_field();
+    let step = diagonal_ray().1.step;
+    let weight = 100.0;
+    let g = RayGradient {
+        distortion: weight,
+        ..RayGradient::default()
+    };
+    let loss =
+        |f: &VoxelField| weight * super::render::distortion_loss(&diagonal_scratch(f, &bg), step);
+    let (analytic, largest) = checked_density_gradients(&field, &bg, &g, &loss);
+    let nonzero = analytic.iter().filter(|a| a.abs() > 0.05 * largest).count();
     assert!(nonzero > 10, "{nonzero} voxels with a gradient");
+}
+
+#[test]
+fn surface_gradient_matches_finite_differences() {
+    let (mut field, bg) = small_field();
+    // Thinner, so light reaches t past the matter in front of it.
+    for v in 0..field.grid.voxel_count() {
+        field.grid.data[v * CHANNELS + DENSITY] -= 2.0;
+    }
+    // The ray is in the box from 0.63 to 1.94 m.
+    let (weight, t, sigma) = (10.0, 1.5, 0.15);
+    let g = RayGradient {
+        surface: weight,
+        surface_t: t,
+        surface_sigma: sigma,
+        ..RayGradient::default()
+    };
+    let loss =
+        |f: &VoxelField| weight * super::render::surface_loss(&diagonal_scratch(f, &bg), t, sigma);
+    let (analytic, largest) = checked_density_gradients(&field, &bg, &g, &loss);
+    let nonzero = analytic.iter().filter(|a| a.abs() > 0.05 * largest).count();
+    let negative = analytic.iter().filter(|a| **a < -0.05 * largest).count();
+    let positive = analytic.iter().filter(|a| **a > 1e-6).count();
+    // Matter near t lowers the loss; matter in front, hiding t, raises it.
+    assert!(
+        nonzero > 5 && negative > 0 && positive > 0,
+        "{nonzero} voxels: {negative} toward t, {positive} in front"
+    );
 }
 
 #[test]

@@ -91,6 +91,11 @@ pub struct TrainConfig {
     /// stereo depth: the free space in front of a matched surface.
     pub free_space_weight: f32,
     pub front_margin: f32,
+    /// Weight of the light a stereo ray does not stop within about
+    /// `surface_sigma` metres of its depth (see `RayGradient::surface`; 0
+    /// switches it off).
+    pub surface_weight: f32,
+    pub surface_sigma: f32,
     /// Lattice step, pixels, of the stereo depths (for the plane fits).
     pub depth_lattice: usize,
     /// Matter is fitted only where this many views (or all, when fewer) see it.
@@ -176,6 +181,13 @@ impl Default for TrainConfig {
             depth_weight: 0.5,
             free_space_weight: 1.0,
             front_margin: 0.15,
+            // Off: full-size 5 views at 1, tunnel F1@10cm 0.479 -> 0.505,
+            // held-out PSNR 29.64 -> 30.04 dB, depth error 5.6 -> 3.9 %; bridge
+            // F1 0.204 -> 0.203, PSNR 18.93 -> 19.40 dB (at 3 the tunnel is no
+            // better: 0.507, 30.09 dB); but the demo's quick twin then
+            // registers 1 of 4 images of its later epochs, too few to update.
+            surface_weight: 0.0,
+            surface_sigma: 0.15,
             depth_lattice: 4,
             // Quick 5-view bridge: F1@10cm 0.091 -> 0.099, held-out PSNR +0.4 dB
             // per view, half the time (fewer blocks sampled).
