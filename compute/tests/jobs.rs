@@ -12,9 +12,9 @@ use twinvault_compute::field::{Background, TrainError, TrainedField, VoxelField,
 use twinvault_compute::freq::ImageF32;
 use twinvault_compute::inputs::encode_png;
 use twinvault_compute::jobs::epoch::{reference_bounds, spread};
-use twinvault_compute::jobs::stored::BRICK_SIZE;
 use twinvault_compute::jobs::*;
 use twinvault_compute::reconstruct::ReconstructOptions;
+use twinvault_store::bricks::DEFAULT_BRICK_SIZE;
 
 const SIZE: (u32, u32) = (24, 18);
 const BOX: [[f64; 3]; 2] = [[-1.0; 3], [1.0; 3]];
@@ -141,7 +141,7 @@ fn stored_field_reads_back_bit_for_bit() {
         line_points: 0,
         occupied_fraction: 0.0,
     };
-    let id = write_field(store.objects(), &trained, BRICK_SIZE).unwrap();
+    let id = write_field(store.objects(), &trained, DEFAULT_BRICK_SIZE).unwrap();
     let back = read_field(store.objects(), &id).unwrap();
     assert_eq!(back.field, trained.field);
     assert_eq!(

@@ -13,7 +13,7 @@ use twinvault_store::tiles::write_mesh;
 use twinvault_store::{NewVersion, RefKind, Store};
 
 use super::epoch::{StartPose, load_epoch, reference_bounds};
-use super::stored::{BRICK_SIZE, write_field};
+use super::stored::{brick_size_for, write_field};
 use crate::field::{TrainError, TrainProgress, TrainedField};
 use crate::metrics::psnr;
 use crate::reconstruct::{InputView, ReconstructOptions, reconstruct, render_view};
@@ -138,7 +138,8 @@ pub fn run_reconstruct(
     })
     .to_vec();
 
-    let field_tree = write_field(store.objects(), t, BRICK_SIZE)?;
+    let brick_size = brick_size_for(t.field.dims());
+    let field_tree = write_field(store.objects(), t, brick_size)?;
     let mesh_tree = if mesh.triangles.is_empty() {
         None
     } else {
@@ -161,7 +162,7 @@ pub fn run_reconstruct(
         job: Some(JobSpec {
             kind: "reconstruct".into(),
             inputs,
-            parameters: parameters(&options, job.views),
+            parameters: parameters(&options, job.views, brick_size),
             code_version: CODE_VERSION.into(),
             seed: options.train.seed,
         }),
@@ -220,9 +221,9 @@ pub(crate) fn check_cancel(cancel: Option<&AtomicBool>) -> Result<()> {
 }
 
 /// Every option, by name, sorted: what replaying the job needs.
-fn parameters(o: &ReconstructOptions, views: Option<usize>) -> Vec<Parameter> {
+fn parameters(o: &ReconstructOptions, views: Option<usize>, brick_size: usize) -> Vec<Parameter> {
     let mut p: Vec<(&str, String)> = vec![
-        ("brick_size", BRICK_SIZE.to_string()),
+        ("brick_size", brick_size.to_string()),
         ("enhance", format!("{:?}", o.enhance)),
         ("frequency_enhancement", o.frequency_enhancement.to_string()),
         ("geometric_priors", o.geometric_priors.to_string()),

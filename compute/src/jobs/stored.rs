@@ -10,9 +10,26 @@ use twinvault_store::bricks::{read_grid, write_grid};
 use crate::field::{BG_CHANNELS, Background, CHANNELS, RenderSettings, TrainedField, VoxelField};
 use crate::{ComputeError, Result};
 
-/// Brick edge in voxels of the fields a reconstruction writes (updates keep
-/// their parent's).
-pub const BRICK_SIZE: usize = twinvault_store::bricks::DEFAULT_BRICK_SIZE;
+/// Brick edges, voxels, a reconstruction chooses from, largest first.
+pub const BRICK_SIZES: [usize; 3] = [16, 8, 4];
+
+/// Fewest bricks a reconstruction's field is cut into where a brick edge
+/// allows: a local update rewrites whole bricks, so a field of a few hundred
+/// has a 5 % change touch twice that share of them (the synthetic tunnel, 300
+/// bricks of 8³: 10 %).
+pub const MIN_BRICKS: usize = 1000;
+
+/// The brick edge, voxels, a reconstruction stores a field of `dims` voxels
+/// in (updates keep their parent's): the largest of [`BRICK_SIZES`] that cuts
+/// it into [`MIN_BRICKS`] or more, else the smallest.
+pub fn brick_size_for(dims: [usize; 3]) -> usize {
+    let bricks = |edge: usize| dims.iter().map(|d| d.div_ceil(edge)).product::<usize>();
+    let smallest = BRICK_SIZES[BRICK_SIZES.len() - 1];
+    BRICK_SIZES
+        .into_iter()
+        .find(|&edge| bricks(edge) >= MIN_BRICKS)
+        .unwrap_or(smallest)
+}
 
 /// What the field tree's `channel_layout` says of a radiance field.
 pub const CHANNEL_LAYOUT: &str = "raw_density,raw_r,raw_g,raw_b,raw_aux";

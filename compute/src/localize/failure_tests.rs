@@ -61,6 +61,7 @@ fn bad_input_names_what_is_wrong() {
         image: ImageF32::filled(2, 2, 1, 0.0),
         coords: Vec::new(),
         surface: None,
+        colour_depth: None,
     };
     let err = localize(&image, &truth(), &broken, &LocalizeConfig::default());
     assert!(

@@ -10,9 +10,11 @@
 //! function replaces the MLP, see `fusion_gate`). A lattice of the new image is
 //! matched coarse-to-fine into the render, each match pairing a pixel with the
 //! twin's world point; RANSAC and Huber-weighted Levenberg–Marquardt minimise the
-//! reprojection error of equation 12; the twin is re-rendered at the refined pose
-//! and matched again in a smaller window until the pose stops moving. X̂ is the
-//! twin's surface seen from the refined pose, so equation 13's distance to the
+//! reprojection error of equation 12; the first render, warped to the refined
+//! pose ([`ReferenceView::warped_to`]: the rounds move
+//! the pose by centimetres), is matched again in a smaller window until the
+//! pose stops moving, and the twin is rendered once more at the final pose. X̂
+//! is the twin's surface seen from there, so equation 13's distance to the
 //! twin is zero at every output pixel by construction; the model term is instead
 //! evaluated on the matched points (`model_rms_m`, `model_loss`): each matched
 //! twin point against the twin point the refined pose puts under its pixel. A
@@ -54,7 +56,7 @@
 //!             coords[y * w + x] = Some(p);
 //!         }
 //!     }
-//!     ReferenceView { camera: *camera, image, coords, surface: None }
+//!     ReferenceView { camera: *camera, image, coords, surface: None, colour_depth: None }
 //! };
 //! let mut c2w = [[0.0; 4]; 4];
 //! (0..4).for_each(|k| c2w[k][k] = 1.0);
@@ -80,6 +82,7 @@ mod pose;
 mod reference;
 mod spatial;
 mod surface;
+mod warp;
 
 #[cfg(test)]
 mod failure_tests;
@@ -112,6 +115,12 @@ pub struct ReferenceView {
     /// (a field's median depth against its expected one): X̂ is read from it.
     /// `None`: X̂ is `coords`.
     pub surface: Option<Vec<Option<[f32; 3]>>>,
+    /// Distance along each pixel's ray of what its colour shows, metres, where
+    /// that reaches beyond `coords` (a field's expected depth through fog too
+    /// thin to keep a world point); infinite where it shows nothing. `None`:
+    /// the colour is `coords`' point, or the sky's where that is `None`.
+    /// Warping a view ([`ReferenceView::warped_to`]) moves colours by it.
+    pub colour_depth: Option<Vec<f32>>,
 }
 
 /// Which features are matched: one branch alone (the ablation of the seed's
@@ -158,6 +167,15 @@ pub struct LocalizeConfig {
     pub outer_iterations: usize,
     pub converged_translation_m: f64,
     pub converged_rotation_deg: f64,
+    /// Rounds after the first match against the prior's render carried to
+    /// their pose ([`ReferenceView::warped_to`]) rather than a new render;
+    /// only the final pose is rendered again (2 renders, not one a round).
+    pub warp_middle_rounds: bool,
+    /// A warped view keeps no world point within this many pixels of where
+    /// the prior's render does not reach: the matched patches' half-size (8,
+    /// the photographs' margin, left the demo's quick twin 52 matches where
+    /// 60 are needed).
+    pub warp_edge_margin_px: usize,
     pub min_matches: usize,
     /// Inliers needed: the count in every round, and at the final pose also
     /// the share of the matches.
@@ -195,6 +213,8 @@ impl Default for LocalizeConfig {
             outer_iterations: 3,
             converged_translation_m: 2e-3,
             converged_rotation_deg: 0.02,
+            warp_middle_rounds: true,
+            warp_edge_margin_px: 4,
             min_matches: 60,
             min_inliers: 40,
             min_inlier_ratio: 0.4,

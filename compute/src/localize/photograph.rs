@@ -131,7 +131,7 @@ fn luminance(rgb: &[f32]) -> f32 {
 
 /// Every channel of `image` at fractional pixel index `(x, y)` into `out`;
 /// false outside the pixel centres' hull.
-fn bilinear(image: &ImageF32, x: f64, y: f64, out: &mut [f32]) -> bool {
+pub(super) fn bilinear(image: &ImageF32, x: f64, y: f64, out: &mut [f32]) -> bool {
     let (w, h) = (image.width, image.height);
     if !(x >= 0.0 && y >= 0.0 && x <= (w - 1) as f64 && y <= (h - 1) as f64) {
         return false;

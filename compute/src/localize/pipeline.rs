@@ -1,5 +1,6 @@
-//! The localization loop: render, features, gate, match, robust PnP, re-render,
-//! until the pose stops moving; then X̂, equation 13's model term and confidence.
+//! The localization loop: render, features, gate, match, robust PnP, the
+//! render warped to the new pose, until the pose stops moving; then a render
+//! at the final pose for X̂, equation 13's model term and confidence.
 
 use super::checks::{checked_render, luminance_plane, validate};
 use super::confidence::{confidence_map, model_distance};
@@ -27,7 +28,8 @@ pub fn localize(
     let new_features = BranchFeatures::of(&luminance, cfg);
     let k = Intrinsics::of(prior);
     let mut camera = *prior;
-    let mut view = checked_render(render, &camera)?;
+    let rendered = checked_render(render, &camera)?;
+    let mut view = rendered.clone();
     let mut last = None;
     for round in 0..cfg.outer_iterations {
         let reference = BranchFeatures::of(&luminance_plane(&view.image)?, cfg);
@@ -73,12 +75,19 @@ pub fn localize(
         let moved = (pose.centre() - start.centre()).norm();
         let turned = pose.angle_to(&start).to_degrees();
         camera = pose.to_camera(prior);
-        view = checked_render(render, &camera)?;
         let rms = rms_px(&pose, &k, &kept);
         last = Some((round + 1, matches.len(), kept, rms, g));
-        if moved < cfg.converged_translation_m && turned < cfg.converged_rotation_deg {
+        let converged = moved < cfg.converged_translation_m && turned < cfg.converged_rotation_deg;
+        if converged || round + 1 == cfg.outer_iterations {
             break;
         }
+        // A middle round only steers the next one's matching: the prior's
+        // render carried to the new pose serves it at a thousandth of the cost.
+        view = if cfg.warp_middle_rounds {
+            rendered.warped_to(&camera, cfg.warp_edge_margin_px)
+        } else {
+            checked_render(render, &camera)?
+        };
     }
     let Some((iterations, match_count, kept, rms, g)) = last else {
         return Err(LocalizeError::BadInput("outer_iterations is 0".into()));
@@ -108,6 +117,8 @@ pub fn localize(
             limit_deg: cfg.max_correction_deg,
         });
     }
+    // X̂, the model term and the confidence read a real render at the final pose.
+    let view = checked_render(render, &camera)?;
     let model: Vec<Option<f64>> = kept.iter().map(|m| model_distance(m, &view)).collect();
     let distances: Vec<f64> = model.iter().flatten().copied().collect();
     let model_loss = distances.iter().map(|&d| huber(d, cfg.huber_delta_m)).sum();

@@ -33,6 +33,7 @@ impl ReferenceView {
             image: rendered.image,
             coords,
             surface,
+            colour_depth: Some(rendered.depth),
         }
     }
 }

@@ -45,6 +45,7 @@ impl Scene {
             image,
             coords,
             surface: None,
+            colour_depth: None,
         }
     }
 

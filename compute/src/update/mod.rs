@@ -49,7 +49,7 @@ impl Default for UpdateConfig {
         Self {
             window_margin_px: 6,
             band_m: 0.15,
-            brick_size: crate::jobs::stored::BRICK_SIZE,
+            brick_size: twinvault_store::bricks::DEFAULT_BRICK_SIZE,
             carve_margin_voxels: 0.75,
             refine: RefineConfig::default(),
         }

@@ -189,18 +189,14 @@ impl Reference<'_> {
 /// Opacity from which a rendered pixel has a world point.
 pub const MIN_OPACITY: f32 = 0.5;
 
-/// Localizes `epoch`'s images with `branch` against `reference`; the refined
+/// Localizes `epoch`'s images as `cfg` says against `reference`; the refined
 /// cameras (`None` where registration failed) come back with the row.
 pub fn localize_epoch(
     twin: &TrainedField,
     epoch: &EpochData,
-    branch: Branch,
+    cfg: LocalizeConfig,
     reference: Reference<'_>,
 ) -> (LocalizationRow, Vec<Option<PinholeCamera>>) {
-    let cfg = LocalizeConfig {
-        branch,
-        ..LocalizeConfig::default()
-    };
     let render = |c: &PinholeCamera| reference.view(twin, c);
     let mut score = CoordScore::new(&twin.field);
     let mut cameras = Vec::new();
@@ -215,10 +211,13 @@ pub fn localize_epoch(
         }
         cameras.push(found.ok().map(|l| l.camera));
     }
-    let name = match reference {
-        Reference::Render => format!("{}, render", branch_name(branch)),
-        Reference::Photographs(_) => branch_name(branch).to_string(),
-    };
+    let mut name = branch_name(cfg.branch).to_string();
+    if let Reference::Render = reference {
+        name += ", render";
+    }
+    if !cfg.warp_middle_rounds {
+        name += ", every round rendered";
+    }
     (score.row(epoch.month, name, seconds), cameras)
 }
 

@@ -15,7 +15,9 @@ use std::path::Path;
 use std::time::Instant;
 
 use serde::Serialize;
-use twinvault_compute::localize::Branch;
+use twinvault_compute::field::TrainedField;
+use twinvault_compute::jobs::stored::brick_size_for;
+use twinvault_compute::localize::{Branch, LocalizeConfig};
 use twinvault_compute::reconstruct::{InputView, ReconstructOptions, prepare_views};
 use twinvault_compute::update::{
     EvidenceConfig, UpdateConfig, UpdateView, gather_evidence, local_update,
@@ -69,8 +71,12 @@ pub(crate) fn twin_options(roi: [[f64; 3]; 2], quick: bool) -> ReconstructOption
 }
 
 /// The local fit's options at the same scale.
-pub(crate) fn update_options(quick: bool) -> UpdateConfig {
-    let mut u = UpdateConfig::default();
+/// The local update's options for `twin`, in the bricks it is stored in.
+pub(crate) fn update_options(quick: bool, twin: &TrainedField) -> UpdateConfig {
+    let mut u = UpdateConfig {
+        brick_size: brick_size_for(twin.field.dims()),
+        ..UpdateConfig::default()
+    };
     if quick {
         u.refine.stage.iterations /= 4;
     }
@@ -200,14 +206,25 @@ fn measure_scene(
         );
         let photographs = Reference::Photographs(&epochs[0].views);
         let mut fused_cameras = Vec::new();
+        let with = |branch| LocalizeConfig {
+            branch,
+            ..LocalizeConfig::default()
+        };
         for branch in [Branch::Spatial, Branch::Frequency, Branch::Fused] {
-            let (row, cams) = localize_epoch(&parent, epoch, branch, photographs);
+            let (row, cams) = localize_epoch(&parent, epoch, with(branch), photographs);
             if branch == Branch::Fused {
                 fused_cameras = cams;
             }
             localization.push(row);
         }
-        localization.push(localize_epoch(&parent, epoch, Branch::Fused, Reference::Render).0);
+        // The middle rounds rendered rather than warped: what warping costs in
+        // pose and X̂, and saves in time, on the same images.
+        let rendered_rounds = LocalizeConfig {
+            warp_middle_rounds: false,
+            ..with(Branch::Fused)
+        };
+        localization.push(localize_epoch(&parent, epoch, rendered_rounds, photographs).0);
+        localization.push(localize_epoch(&parent, epoch, with(Branch::Fused), Reference::Render).0);
         if let Some((python, scratch)) = &peer {
             let dir = scratch.join(format!("month_{:02}", epoch.month));
             let row = localize_epoch_opencv(python, &parent, photographs, epoch, &dir)?;
@@ -248,9 +265,13 @@ fn measure_scene(
             .map(|(v, e)| UpdateView::from_evidence(v, e, evidence_cfg.min_opacity))
             .collect();
         let start = Instant::now();
-        let fit = local_update(&twin, &update_views, &update_options(quick), None, &mut {
-            progress
-        })?;
+        let fit = local_update(
+            &twin,
+            &update_views,
+            &update_options(quick, &twin),
+            None,
+            &mut { progress },
+        )?;
         let seconds = start.elapsed().as_secs_f64();
         let flagged: usize = evidence
             .iter()

@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 use twinvault_compute::field::{TrainProgress, TrainedField};
-use twinvault_compute::jobs::stored::BRICK_SIZE;
+use twinvault_compute::jobs::stored::brick_size_for;
 use twinvault_compute::jobs::{read_field, write_field};
 use twinvault_compute::reconstruct::{InputView, ReconstructOptions, reconstruct};
 use twinvault_schema::ObjectId;
@@ -82,7 +82,11 @@ pub fn parent_twin(
         } else {
             Store::init(&path)?
         };
-        let tree = write_field(store.objects(), &trained, BRICK_SIZE)?;
+        let tree = write_field(
+            store.objects(),
+            &trained,
+            brick_size_for(trained.field.dims()),
+        )?;
         store.flush()?;
         let kept = Kept {
             inputs: key,

@@ -8,7 +8,6 @@ use std::time::Instant;
 use serde::Serialize;
 use twinvault_compute::field::TrainedField;
 use twinvault_compute::freq::ImageF32;
-use twinvault_compute::jobs::stored::BRICK_SIZE;
 use twinvault_compute::metrics::psnr;
 use twinvault_compute::reconstruct::{InputView, prepare_views, reconstruct, render_view};
 use twinvault_compute::update::{EvidenceConfig, UpdateView, gather_evidence, local_update};
@@ -159,7 +158,8 @@ pub fn table3(
     let cfg = EvidenceConfig::default();
     let evidence = gather_evidence(parent, &views, &cfg);
     let mut rows = Vec::new();
-    let cases = RATIOS.iter().map(|&r| (r, BRICK_SIZE));
+    let stored = update_options(quick, parent).brick_size;
+    let cases = RATIOS.iter().map(|&r| (r, stored));
     for (ratio, brick_size) in cases.chain([(RATIOS[0], DESIGN_BRICK)]) {
         let update_views: Vec<UpdateView> = views
             .iter()
@@ -170,7 +170,7 @@ pub fn table3(
                 u
             })
             .collect();
-        let mut update = update_options(quick);
+        let mut update = update_options(quick, parent);
         update.brick_size = brick_size;
         // The window is the rectangle itself, so its share of the rays is `ratio`.
         update.window_margin_px = 0;
