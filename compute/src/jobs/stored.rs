@@ -169,3 +169,19 @@ fn read_background(b: &Brick) -> std::result::Result<Background, String> {
         data,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_brick_edge_is_the_largest_that_cuts_a_thousand_bricks() {
+        // 153×107×53 voxels (the bridge): 280 of 16³, 1960 of 8³.
+        assert_eq!(brick_size_for([153, 107, 53]), 8);
+        // 150 of 8³ would be too few: 4³ cuts 1200.
+        assert_eq!(brick_size_for([48, 40, 40]), 4);
+        assert_eq!(brick_size_for([256, 256, 256]), 16);
+        // Too small for a thousand of any: the smallest edge.
+        assert_eq!(brick_size_for([8, 8, 8]), 4);
+    }
+}

@@ -82,7 +82,7 @@ pub fn localize(
             break;
         }
         // A middle round only steers the next one's matching: the prior's
-        // render carried to the new pose serves it at a thousandth of the cost.
+        // render carried to the new pose serves it without a march through the field.
         view = if cfg.warp_middle_rounds {
             rendered.warped_to(&camera, cfg.warp_edge_margin_px)
         } else {

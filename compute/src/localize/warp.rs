@@ -2,7 +2,7 @@
 //! of the new camera finds the source pixel that shows what lies on its ray
 //! (or, where the twin shows nothing, its direction, as for the sky). The middle
 //! rounds of localization move the pose by centimetres, so this stands in for
-//! a render that costs a thousand times more.
+//! a render: a few projections per pixel against a march through the field.
 
 use super::ReferenceView;
 use super::photograph::bilinear;
@@ -81,7 +81,8 @@ impl ReferenceView {
 
     /// The source pixel `ray` (of a camera near this view's) sees and the
     /// distance along `ray` of what that pixel shows, from the direction
-    /// alone in [`FIXED_POINT_STEPS`] steps; `None` outside the source.
+    /// alone in [`FIXED_POINT_STEPS`] steps (the edge pixel nearest where the
+    /// ray leaves the source); `None` where the ray's points are behind it.
     fn source_along(&self, ray: &Ray) -> Option<(usize, f64)> {
         let mut t = FAR_M;
         let mut pixel = None;

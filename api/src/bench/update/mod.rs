@@ -70,8 +70,8 @@ pub(crate) fn twin_options(roi: [[f64; 3]; 2], quick: bool) -> ReconstructOption
     o
 }
 
-/// The local fit's options at the same scale.
-/// The local update's options for `twin`, in the bricks it is stored in.
+/// The local update's options at the same scale, for `twin` in the bricks it
+/// is stored in.
 pub(crate) fn update_options(quick: bool, twin: &TrainedField) -> UpdateConfig {
     let mut u = UpdateConfig {
         brick_size: brick_size_for(twin.field.dims()),
