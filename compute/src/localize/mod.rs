@@ -11,10 +11,10 @@
 //! matched coarse-to-fine into the render, each match pairing a pixel with the
 //! twin's world point; RANSAC and Huber-weighted Levenberg–Marquardt minimise the
 //! reprojection error of equation 12; the first render, warped to the refined
-//! pose ([`ReferenceView::warped_to`]: the rounds move
-//! the pose by centimetres), is matched again in a smaller window until the
-//! pose stops moving, and the twin is rendered once more at the final pose. X̂
-//! is the twin's surface seen from there, so equation 13's distance to the
+//! pose ([`ReferenceView::warped_to`]: the rounds move the pose by
+//! centimetres), is matched again in a smaller window until the pose stops
+//! moving, and the twin is rendered once more at the final pose. X̂ is the
+//! twin's surface seen from there, so equation 13's distance to the
 //! twin is zero at every output pixel by construction; the model term is instead
 //! evaluated on the matched points (`model_rms_m`, `model_loss`): each matched
 //! twin point against the twin point the refined pose puts under its pixel. A
@@ -117,8 +117,9 @@ pub struct ReferenceView {
     pub surface: Option<Vec<Option<[f32; 3]>>>,
     /// Distance along each pixel's ray of what its colour shows, metres, where
     /// that reaches beyond `coords` (a field's expected depth through fog too
-    /// thin to keep a world point); infinite where it shows nothing. `None`:
-    /// the colour is `coords`' point, or the sky's where that is `None`.
+    /// thin to keep a world point); 0 or not finite where the ray misses the
+    /// twin's box, whose colour is then the sky's. `None`: the colour is
+    /// `coords`' point, or the sky's where that is `None`.
     /// Warping a view ([`ReferenceView::warped_to`]) moves colours by it.
     pub colour_depth: Option<Vec<f32>>,
 }
