@@ -221,10 +221,6 @@ pub fn backward_ray(
     let mut opacity_suffix = 0f32;
     // What reaches the background counts fully as missing the surface.
     let mut surface_suffix = t_final;
-    let surface_miss = |t: f32| {
-        let d = (t - grad.surface_t) / grad.surface_sigma;
-        1.0 - (-0.5 * d * d).exp()
-    };
     for (k, s) in scratch.samples.iter().enumerate().rev() {
         let values = [s.colour[0], s.colour[1], s.colour[2], s.colour[3], s.t];
         let keep = s.transmittance * (1.0 - s.alpha);
@@ -240,7 +236,7 @@ pub fn backward_ray(
             d_sigma += delta * grad.opacity * (keep - opacity_suffix);
         }
         if grad.surface != 0.0 {
-            let miss = surface_miss(s.t);
+            let miss = surface_miss(s.t, grad.surface_t, grad.surface_sigma);
             d_sigma += delta * grad.surface * (keep * miss - surface_suffix);
             surface_suffix += s.transmittance * s.alpha * miss;
         }
@@ -288,12 +284,16 @@ pub(super) fn surface_loss(scratch: &RayScratch, t: f32, sigma: f32) -> f32 {
     let missed: f32 = scratch
         .samples
         .iter()
-        .map(|s| {
-            let d = (s.t - t) / sigma;
-            s.transmittance * s.alpha * (1.0 - (-0.5 * d * d).exp())
-        })
+        .map(|s| s.transmittance * s.alpha * surface_miss(s.t, t, sigma))
         .sum();
     missed + t_final
+}
+
+/// How far a sample at `t` misses a surface at `surface_t`: 0 on it, toward 1
+/// beyond a few `sigma`.
+fn surface_miss(t: f32, surface_t: f32, sigma: f32) -> f32 {
+    let d = (t - surface_t) / sigma;
+    1.0 - (-0.5 * d * d).exp()
 }
 
 /// ∂L_dist/∂wᵢ per sample (`None` when the loss is off): the distortion loss

@@ -29,9 +29,11 @@ pub fn localize(
     let k = Intrinsics::of(prior);
     let mut camera = *prior;
     let rendered = checked_render(render, &camera)?;
-    let mut view = rendered.clone();
+    // The later rounds' view: the prior's render warped to their pose (or rendered there).
+    let mut moved_view: Option<ReferenceView> = None;
     let mut last = None;
     for round in 0..cfg.outer_iterations {
+        let view = moved_view.as_ref().unwrap_or(&rendered);
         let reference = BranchFeatures::of(&luminance_plane(&view.image)?, cfg);
         let g = gates(&new_features, &reference, cfg);
         let params = MatchParams {
@@ -83,11 +85,11 @@ pub fn localize(
         }
         // A middle round only steers the next one's matching: the prior's
         // render carried to the new pose serves it without a march through the field.
-        view = if cfg.warp_middle_rounds {
+        moved_view = Some(if cfg.warp_middle_rounds {
             rendered.warped_to(&camera, cfg.warp_edge_margin_px)
         } else {
             checked_render(render, &camera)?
-        };
+        });
     }
     let Some((iterations, match_count, kept, rms, g)) = last else {
         return Err(LocalizeError::BadInput("outer_iterations is 0".into()));

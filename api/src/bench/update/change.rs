@@ -7,7 +7,7 @@ use twinvault_compute::change::{ChangeConfig, MaskScore, detect, detect_fixed};
 use twinvault_compute::field::TrainView;
 use twinvault_compute::update::ViewEvidence;
 
-use super::localization::median;
+use crate::bench::median;
 
 /// κ of equation 16 swept, the seed's 2.5 in the middle.
 pub const KAPPAS: [f32; 5] = [1.5, 2.0, 2.5, 3.0, 3.5];
@@ -113,8 +113,8 @@ impl EvidenceCoverage {
             changed_pixels: truth.iter().flatten().filter(|c| **c).count(),
             changed_with_deviation: on.len(),
             pixels_with_deviation: on.len() + off.len(),
-            median_deviation_changed_m: median(on),
-            median_deviation_unchanged_m: median(off),
+            median_deviation_changed_m: median(&mut on),
+            median_deviation_unchanged_m: median(&mut off),
         }
     }
 }

@@ -12,6 +12,7 @@ use twinvault_compute::localize::{
 use twinvault_compute::reconstruct::InputView;
 
 use super::data::EpochData;
+use crate::bench::median;
 
 /// One branch on one epoch span.
 #[derive(Debug, Serialize)]
@@ -135,7 +136,7 @@ impl<'a> CoordScore<'a> {
         }
     }
 
-    pub fn row(self, span_months: u32, branch: String, seconds: f64) -> LocalizationRow {
+    pub fn row(mut self, span_months: u32, branch: String, seconds: f64) -> LocalizationRow {
         LocalizationRow {
             span_months,
             branch,
@@ -146,19 +147,9 @@ impl<'a> CoordScore<'a> {
             mae_in_box_mm: self.in_box.mae_mm(),
             recall_5cm_in_box: self.in_box.recall(),
             seconds_per_image: seconds / self.images.max(1) as f64,
-            pose_error_mm: 1000.0 * median(self.pose_errors_m),
+            pose_error_mm: 1000.0 * median(&mut self.pose_errors_m),
             failures: self.failures,
         }
-    }
-}
-
-/// NaN for none.
-pub fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    match v.len() {
-        0 => f64::NAN,
-        n if n % 2 == 1 => v[n / 2],
-        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
     }
 }
 
