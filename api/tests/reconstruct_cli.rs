@@ -118,7 +118,13 @@ fn reconstruct_then_render_and_export_the_version() {
             .iter()
             .map(|v| psnr(&render_view(&field, &v.camera).image, &v.image).min(100.0))
             .sum();
-        assert_eq!(sum / views.len() as f64, metric(&report, "train_psnr"));
+        // To the last bit but one: serde_json's default float parsing can
+        // read the printed value an ulp off.
+        let (ours, job) = (sum / views.len() as f64, metric(&report, "train_psnr"));
+        assert!(
+            (ours - job).abs() <= 1e-12 * job.abs(),
+            "{ours} against {job}"
+        );
     }
 
     let out = dir.path().join("renders");

@@ -9,13 +9,17 @@ use rayon::prelude::*;
 use twinvault_schema::Mesh;
 
 use crate::field::{
-    DENSITY, PinholeCamera, Ray, RayScratch, TrainConfig, TrainError, TrainProgress, TrainView,
-    TrainedField, VoxelField, ray_aabb, render_ray,
+    DENSITY, PinholeCamera, Ray, TrainConfig, TrainError, TrainProgress, TrainView, TrainedField,
+    VoxelField, ray_aabb,
 };
 use crate::freq::{EnhanceConfig, ImageF32, SaliencyConfig, enhance, histogram_equalize, saliency};
 use crate::mesh::{keep_seen_triangles, marching_cubes};
 use crate::stereo::planar::{PlanarConfig, densify};
 use crate::stereo::{StereoConfig, StereoDepth, StereoView, box_blur, cross_check, plane_sweep};
+
+mod views;
+
+pub use views::{RenderedView, render_colours, render_geometry, render_view};
 
 /// Which of the seed's contributions run, and their parameters.
 #[derive(Clone, Debug, PartialEq)]
@@ -286,61 +290,4 @@ pub fn surface(field: &VoxelField, alpha: f32) -> Mesh {
     // softplus(raw + shift) = σ  ⇔  raw = ln(e^σ − 1) − shift.
     let level = sigma.exp_m1().ln() - field.density_shift;
     marching_cubes(&field.grid, DENSITY, level)
-}
-
-/// A rendered view: RGB image, depth (metres along the ray) and opacity.
-#[derive(Clone, Debug)]
-pub struct RenderedView {
-    pub image: ImageF32,
-    /// The expected depth: smooth across part-opaque pixels, what matching is built on.
-    pub depth: Vec<f32>,
-    /// The median depth ([`RayScratch::median_depth`]): on the surface where
-    /// the expectation is pulled toward the box exit; X̂ is read from it.
-    pub median_depth: Vec<f32>,
-    pub opacity: Vec<f32>,
-}
-
-/// One rendered pixel: colour, [expected, median] depth, opacity.
-type RenderedPixel = ([f32; 3], [f32; 2], f32);
-
-/// Renders the trained field from `camera`, rows in parallel.
-pub fn render_view(trained: &TrainedField, camera: &PinholeCamera) -> RenderedView {
-    let (w, h) = (camera.width, camera.height);
-    let rows: Vec<Vec<RenderedPixel>> = (0..h)
-        .into_par_iter()
-        .map(|j| {
-            let mut scratch = RayScratch::default();
-            (0..w)
-                .map(|i| {
-                    let ray = camera.ray(i, j);
-                    let o = render_ray(
-                        &trained.field,
-                        &trained.background,
-                        None,
-                        &ray,
-                        &trained.settings,
-                        0.5,
-                        &mut scratch,
-                    );
-                    (o.rgb, [o.depth, scratch.median_depth()], o.opacity)
-                })
-                .collect()
-        })
-        .collect();
-    let mut image = ImageF32::filled(w, h, 3, 0.0);
-    let mut depth = Vec::with_capacity(w * h);
-    let mut median_depth = Vec::with_capacity(w * h);
-    let mut opacity = Vec::with_capacity(w * h);
-    for (k, (rgb, [d, m], a)) in rows.into_iter().flatten().enumerate() {
-        image.data[k * 3..k * 3 + 3].copy_from_slice(&rgb.map(|c| c.clamp(0.0, 1.0)));
-        depth.push(d);
-        median_depth.push(m);
-        opacity.push(a);
-    }
-    RenderedView {
-        image,
-        depth,
-        median_depth,
-        opacity,
-    }
 }

@@ -79,6 +79,7 @@ impl VoxelField {
     }
 
     /// The corners around world point `p`, or `None` outside the sampled box.
+    #[inline(always)]
     pub fn corners(&self, p: [f32; 3]) -> Option<Corners> {
         let d = self.grid.dims;
         let inv = 1.0 / self.voxel_size();
@@ -133,6 +134,7 @@ impl VoxelField {
 
     /// The raw density alone at the corners' point (the same value as
     /// [`Self::interpolate`]'s, at an eighth of the reads).
+    #[inline(always)]
     pub fn interpolate_density(&self, c: &Corners) -> f32 {
         let mut out = 0f32;
         for n in 0..8 {

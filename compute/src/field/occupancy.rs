@@ -19,6 +19,20 @@ impl Occupancy {
     /// Blocks where some voxel reaches `min_alpha` over `step` metres, grown by
     /// one block so surfaces on block borders keep their neighbours.
     pub fn from_field(field: &VoxelField, block: usize, step: f32, min_alpha: f32) -> Self {
+        Self::grown(field, block, |raw| {
+            1.0 - (-field.sigma(raw) * step).exp() >= min_alpha
+        })
+    }
+
+    /// Blocks where some voxel's raw density reaches `min_raw`, grown by one
+    /// block: a point outside them interpolates only voxels below `min_raw`,
+    /// so its density is below it too and a ray may step over the block.
+    pub fn from_raw_density(field: &VoxelField, block: usize, min_raw: f32) -> Self {
+        Self::grown(field, block, |raw| raw >= min_raw)
+    }
+
+    /// Blocks holding a voxel whose raw density is `matter`, and their 26 neighbours.
+    fn grown(field: &VoxelField, block: usize, matter: impl Fn(f32) -> bool) -> Self {
         let d = field.dims();
         let dims = d.map(|n| n.div_ceil(block));
         let mut raw = vec![false; dims[0] * dims[1] * dims[2]];
@@ -26,8 +40,7 @@ impl Occupancy {
             for y in 0..d[1] {
                 for x in 0..d[0] {
                     let o = field.voxel_index(x, y, z) * CHANNELS + DENSITY;
-                    let sigma = field.sigma(field.grid.data[o]);
-                    if 1.0 - (-sigma * step).exp() >= min_alpha {
+                    if matter(field.grid.data[o]) {
                         raw[((z / block) * dims[1] + y / block) * dims[0] + x / block] = true;
                     }
                 }
@@ -111,18 +124,46 @@ impl Occupancy {
     }
 
     pub fn is_occupied(&self, p: [f32; 3]) -> bool {
+        self.block_of(p)
+            .is_some_and(|i| self.bits[(i[2] * self.dims[1] + i[1]) * self.dims[0] + i[0]])
+    }
+
+    /// How far along `dir` (in its own units) `p` stays inside its block when
+    /// that block is empty; `None` where it holds matter or `p` is outside.
+    pub fn empty_run(&self, p: [f32; 3], dir: [f32; 3]) -> Option<f32> {
+        let i = self.block_of(p)?;
+        if self.bits[(i[2] * self.dims[1] + i[1]) * self.dims[0] + i[0]] {
+            return None;
+        }
+        let mut run = f32::INFINITY;
+        for k in 0..3 {
+            // Block coordinates of p along axis k, and the face the ray leaves by.
+            let g = (p[k] - self.origin[k]) * self.inv_block_size;
+            let to_face = if dir[k] > 0.0 {
+                (i[k] + 1) as f32 - g
+            } else if dir[k] < 0.0 {
+                i[k] as f32 - g
+            } else {
+                continue;
+            };
+            run = run.min(to_face / (dir[k] * self.inv_block_size));
+        }
+        Some(run.max(0.0))
+    }
+
+    fn block_of(&self, p: [f32; 3]) -> Option<[usize; 3]> {
         let mut i = [0usize; 3];
         for k in 0..3 {
             let g = (p[k] - self.origin[k]) * self.inv_block_size;
             if g < 0.0 {
-                return false;
+                return None;
             }
             i[k] = g as usize;
             if i[k] >= self.dims[k] {
-                return false;
+                return None;
             }
         }
-        self.bits[(i[2] * self.dims[1] + i[1]) * self.dims[0] + i[0]]
+        Some(i)
     }
 
     /// Marks the blocks holding any voxel of `voxels` (flags over a grid of
@@ -170,6 +211,26 @@ mod tests {
                 [0.0, 0.0, 0.0, 1.0],
             ],
         }
+    }
+
+    #[test]
+    fn an_empty_blocks_run_ends_at_the_face_the_ray_leaves_by() {
+        let mut field = VoxelField::empty([8, 8, 8], [0.0; 3], 0.5, 1e-4);
+        // Matter in the far corner voxel only: its block (1 m blocks) and its
+        // neighbours are marked, the block at the origin is not.
+        let o = field.voxel_index(7, 7, 7) * CHANNELS + DENSITY;
+        field.grid.data[o] = 50.0;
+        let occupancy = Occupancy::from_raw_density(&field, 2, 10.0);
+        assert!(occupancy.is_occupied([3.9, 3.9, 3.9]));
+        assert!(occupancy.is_occupied([2.1, 2.1, 2.1]), "a neighbour block");
+        let p = [0.25, 0.5, 0.75];
+        let run = |dir| occupancy.empty_run(p, dir).expect("empty block");
+        assert!((run([1.0, 0.0, 0.0]) - 0.75).abs() < 1e-6);
+        assert!((run([-1.0, 0.0, 0.0]) - 0.25).abs() < 1e-6);
+        // Leaving by the +z face (0.25 m away at speed 0.5) before the +x face.
+        assert!((run([1.0, 0.0, 0.5]) - 0.5).abs() < 1e-6);
+        assert_eq!(occupancy.empty_run([3.5, 3.5, 3.5], [1.0, 0.0, 0.0]), None);
+        assert_eq!(occupancy.empty_run([-0.1, 0.5, 0.5], [1.0, 0.0, 0.0]), None);
     }
 
     #[test]

@@ -116,8 +116,51 @@ fn negligible_raw_density(field: &VoxelField, step: f32) -> f32 {
     (sigma.exp_m1().ln() - 1.0) as f32 - field.density_shift
 }
 
+/// Voxels per side of the blocks [`visible_matter`] marks.
+const RENDER_BLOCK: usize = 4;
+
+/// The blocks where a render of `field` marched with `settings` may meet
+/// light-stopping matter. Elsewhere every sample is below the density
+/// [`render_ray`] skips anyway, so a render that steps over the rest gives
+/// the same image, faster by the share of the box that is empty.
+pub fn visible_matter(field: &VoxelField, settings: &RenderSettings) -> Occupancy {
+    Occupancy::from_raw_density(
+        field,
+        RENDER_BLOCK,
+        negligible_raw_density(field, settings.step),
+    )
+}
+
 /// Renders one ray; `offset` in [0, 1) shifts the samples (stratified jitter).
 pub fn render_ray(
+    field: &VoxelField,
+    background: &Background,
+    occupancy: Option<&Occupancy>,
+    ray: &Ray,
+    settings: &RenderSettings,
+    offset: f32,
+    scratch: &mut RayScratch,
+) -> RayOutput {
+    march::<true>(field, background, occupancy, ray, settings, offset, scratch)
+}
+
+/// [`render_ray`] without colours (`rgb` and `aux` are 0; depth, opacity and
+/// [`RayScratch::median_depth`] are the same): for a view whose colours come
+/// from elsewhere, at a third of the exponentials and an eighth of the
+/// voxel reads per sample. Not for [`backward_ray`].
+pub fn render_ray_geometry(
+    field: &VoxelField,
+    background: &Background,
+    occupancy: Option<&Occupancy>,
+    ray: &Ray,
+    settings: &RenderSettings,
+    offset: f32,
+    scratch: &mut RayScratch,
+) -> RayOutput {
+    march::<false>(field, background, occupancy, ray, settings, offset, scratch)
+}
+
+fn march<const COLOUR: bool>(
     field: &VoxelField,
     background: &Background,
     occupancy: Option<&Occupancy>,
@@ -134,11 +177,20 @@ pub fn render_ray(
         .ray_box(ray.origin, ray.dir)
         .map_or((0.0, 0.0), |(a, b)| (a.max(settings.near), b));
     let raw_cut = negligible_raw_density(field, settings.step);
-    let mut t = t_enter + offset * settings.step;
-    while t < t_exit && transmittance > settings.min_transmittance {
-        let p = point(ray, t);
-        t += settings.step;
-        if occupancy.is_some_and(|o| !o.is_occupied(p)) {
+    // Sample k sits at first + k · step, counted rather than summed so that a
+    // jump over an empty block lands on the very samples a march would take.
+    let first = t_enter + offset * settings.step;
+    let mut k = 0u32;
+    while transmittance > settings.min_transmittance {
+        let ts = first + k as f32 * settings.step;
+        if ts >= t_exit {
+            break;
+        }
+        let p = point(ray, ts);
+        k += 1;
+        if let Some(run) = occupancy.and_then(|o| o.empty_run(p, ray.dir)) {
+            // The rest of an empty block at once.
+            k = k.saturating_add((run / settings.step) as u32);
             continue;
         }
         let Some(corners) = field.corners(p) else {
@@ -147,23 +199,27 @@ pub fn render_ray(
         out.samples += 1;
         // Most samples of an occupied block are empty: their density decides
         // that before the colours are read and any exp or log is taken.
-        if field.interpolate_density(&corners) < raw_cut {
+        let density = field.interpolate_density(&corners);
+        if density < raw_cut {
             continue;
         }
-        let raw = field.interpolate(&corners);
-        let sigma = field.sigma(raw[DENSITY]);
+        let sigma = field.sigma(density);
         let alpha = 1.0 - (-sigma * settings.step).exp();
         if alpha < MIN_ALPHA {
             continue;
         }
-        let colour = [
-            sigmoid(raw[1]),
-            sigmoid(raw[2]),
-            sigmoid(raw[3]),
-            sigmoid(raw[AUX]),
-        ];
+        let colour = if COLOUR {
+            let raw = field.interpolate(&corners);
+            [
+                sigmoid(raw[1]),
+                sigmoid(raw[2]),
+                sigmoid(raw[3]),
+                sigmoid(raw[AUX]),
+            ]
+        } else {
+            [0.0; 4]
+        };
         let w = transmittance * alpha;
-        let ts = t - settings.step;
         for c in 0..4 {
             acc[c] += w * colour[c];
         }
@@ -172,14 +228,18 @@ pub fn render_ray(
             t: ts,
             corners,
             colour,
-            raw_density: raw[DENSITY],
+            raw_density: density,
             alpha,
             transmittance,
         });
         transmittance *= 1.0 - alpha;
     }
     let taps = background.taps(ray.dir);
-    let bg = background.colour(&taps);
+    let bg = if COLOUR {
+        background.colour(&taps)
+    } else {
+        [0.0; BG_CHANNELS]
+    };
     let t_far = t_exit.max(t_enter);
     for c in 0..4 {
         acc[c] += transmittance * bg[c];

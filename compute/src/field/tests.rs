@@ -518,3 +518,55 @@ fn median_depth_lands_on_a_part_opaque_surface_where_the_expectation_does_not() 
     assert!(out.opacity < 0.5, "{}", out.opacity);
     assert!((scratch.median_depth() - 4.95).abs() < 1e-4);
 }
+
+/// Stepping over the blocks `visible_matter` leaves out changes no rendered
+/// value, and skips the samples of the empty blocks (half of them here).
+#[test]
+fn skipping_empty_blocks_renders_the_same_rays() {
+    let (_, bg) = small_field();
+    let mut field = VoxelField::empty([48, 20, 28], [0.0; 3], 0.05, 0.01);
+    for z in 0..28 {
+        for y in 0..20 {
+            for x in 0..48 {
+                let i = field.voxel_index(x, y, z);
+                let o = i * CHANNELS;
+                let lump = (20..24).contains(&x) && (6..14).contains(&y) && (10..18).contains(&z);
+                field.grid.data[o + DENSITY] = if lump || x == 40 {
+                    ((i * 7919 % 101) as f32 / 101.0 - 0.3) * 12.0
+                } else {
+                    -40.0
+                };
+                field.grid.data[o + 1] = (i % 13) as f32 / 6.0 - 1.0;
+            }
+        }
+    }
+    let s = RenderSettings {
+        step: 0.025,
+        near: 0.0,
+        min_transmittance: 1e-3,
+    };
+    let matter = visible_matter(&field, &s);
+    assert!(matter.fraction() < 0.5, "{}", matter.fraction());
+    let mut scratch = RayScratch::default();
+    let (mut all, mut skipped) = (0, 0);
+    for n in 0..60 {
+        let ray = Ray {
+            origin: [-0.3, 0.1 + 0.013 * n as f32, 0.2],
+            dir: normalise([1.0, 0.2 - 0.007 * n as f32, 0.05 + 0.005 * n as f32]),
+        };
+        let a = render_ray(&field, &bg, None, &ray, &s, 0.5, &mut scratch);
+        let b = render_ray(&field, &bg, Some(&matter), &ray, &s, 0.5, &mut scratch);
+        // The same samples either way: the same values to the bit.
+        assert_eq!(
+            (a.rgb, a.aux, a.depth, a.opacity),
+            (b.rgb, b.aux, b.depth, b.opacity),
+            "ray {n}"
+        );
+        all += a.samples;
+        skipped += b.samples;
+    }
+    assert!(
+        all > 0 && skipped * 5 < all * 3,
+        "{skipped} of {all} samples taken"
+    );
+}

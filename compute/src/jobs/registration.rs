@@ -14,7 +14,7 @@ use crate::inputs::{camera, intrinsics_of};
 use crate::localize::{
     Localization, Photograph, PhotographChoice, ReferenceView, nearest_photograph,
 };
-use crate::reconstruct::{InputView, render_view};
+use crate::reconstruct::{InputView, render_colours, render_geometry, render_view};
 use crate::{ComputeError, Result};
 
 /// The twin as localization sees it from `camera`: the parent's render, with a
@@ -34,23 +34,18 @@ pub fn photographed_twin_view(
     min_opacity: f32,
 ) -> ReferenceView {
     let cameras: Vec<PinholeCamera> = photographs.iter().map(|p| p.camera).collect();
-    let rendered = render_view(parent, camera);
-    match nearest_photograph(&cameras, camera, choice) {
-        Some(i) => {
-            let photo = Photograph {
-                camera: &photographs[i].camera,
-                image: &photographs[i].image,
-            };
-            ReferenceView::through_photograph(
-                camera,
-                rendered,
-                photo,
-                min_opacity,
-                choice.edge_margin_px,
-            )
-        }
-        None => ReferenceView::from_rendered(camera, rendered, min_opacity),
-    }
+    let Some(i) = nearest_photograph(&cameras, camera, choice) else {
+        return twin_view(parent, camera, min_opacity);
+    };
+    let photo = Photograph {
+        camera: &photographs[i].camera,
+        image: &photographs[i].image,
+    };
+    // The photograph gives the colours: the field's are marched only where it does not reach.
+    let mut rendered = render_geometry(parent, camera);
+    let unreached = photo.unreached(camera, &rendered.depth);
+    render_colours(parent, camera, &mut rendered, &unreached);
+    ReferenceView::through_photograph(camera, rendered, photo, min_opacity, choice.edge_margin_px)
 }
 
 /// The record of one image's registration: `found` started from `prior`, with

@@ -13,7 +13,8 @@
 //! reprojection error of equation 12; the first render, warped to the refined
 //! pose ([`ReferenceView::warped_to`]: the rounds move the pose by
 //! centimetres), is matched again in a smaller window until the pose stops
-//! moving, and the twin is rendered once more at the final pose. X̂ is the
+//! moving, and warped once more to the final pose (or, with
+//! `warp_final_view` off, the twin is rendered there). X̂ is the
 //! twin's surface seen from there, so equation 13's distance to the
 //! twin is zero at every output pixel by construction; the model term is instead
 //! evaluated on the matched points (`model_rms_m`, `model_loss`): each matched
@@ -169,9 +170,12 @@ pub struct LocalizeConfig {
     pub converged_translation_m: f64,
     pub converged_rotation_deg: f64,
     /// Rounds after the first match against the prior's render carried to
-    /// their pose ([`ReferenceView::warped_to`]) rather than a new render;
-    /// only the final pose is rendered again (2 renders, not one a round).
+    /// their pose ([`ReferenceView::warped_to`]) rather than a new render.
     pub warp_middle_rounds: bool,
+    /// X̂, the model term and the confidence are read from the prior's
+    /// render warped to the final pose rather than from a render there (one
+    /// render an image, not two; the pose has moved by centimetres).
+    pub warp_final_view: bool,
     /// A warped view keeps no world point within this many pixels of where
     /// the prior's render does not reach: the matched patches' half-size (8,
     /// the photographs' margin, left the demo's quick twin 52 matches where
@@ -215,6 +219,7 @@ impl Default for LocalizeConfig {
             converged_translation_m: 2e-3,
             converged_rotation_deg: 0.02,
             warp_middle_rounds: true,
+            warp_final_view: true,
             warp_edge_margin_px: 4,
             min_matches: 60,
             min_inliers: 40,

@@ -72,10 +72,36 @@ pub fn nearest_photograph(
         .map(|(i, _)| i)
 }
 
+impl Photograph<'_> {
+    /// Per pixel of `camera`, whose rendered expected `depth` places what it
+    /// shows: whether this photograph does not see that point, so that the
+    /// render's own colour stands there in [`ReferenceView::through_photograph`].
+    pub fn unreached(&self, camera: &PinholeCamera, depth: &[f32]) -> Vec<bool> {
+        let mut sample = vec![0.0f32; self.image.channels];
+        (0..depth.len())
+            .map(|p| !self.colour_at(camera, p, depth[p], &mut sample))
+            .collect()
+    }
+
+    /// This photograph's colour, into `out`, of what pixel `p` of `camera`
+    /// shows at `t` metres along its ray; false where it does not see there.
+    fn colour_at(&self, camera: &PinholeCamera, p: usize, t: f32, out: &mut [f32]) -> bool {
+        let ray = camera.ray(p % camera.width, p / camera.width);
+        // No depth (nothing in the box): the direction alone, as for the sky.
+        let t = if t.is_finite() && t > 0.0 { t } else { 1e6 };
+        let world = std::array::from_fn(|k| f64::from(ray.origin[k] + t * ray.dir[k]));
+        self.camera
+            .project(world)
+            .is_some_and(|(u, v, _)| bilinear(self.image, u - 0.5, v - 0.5, out))
+    }
+}
+
 impl ReferenceView {
-    /// The twin at `camera` (`rendered` there by [`crate::reconstruct::render_view`])
-    /// with each pixel's colour taken from `photo` where the pixel's rendered
-    /// depth projects into it; the render's own colour elsewhere. World points
+    /// The twin at `camera` (`rendered` there by [`crate::reconstruct::render_view`],
+    /// or by [`crate::reconstruct::render_geometry`] with its colours filled in
+    /// where [`Photograph::unreached`] says) with each pixel's colour taken from
+    /// `photo` where the pixel's rendered depth projects into it; the render's
+    /// own colour elsewhere. World points
     /// are [`ReferenceView::from_rendered`]'s, but none within `edge_margin_px`
     /// of where the photograph does not reach.
     pub fn through_photograph(
@@ -85,20 +111,16 @@ impl ReferenceView {
         min_opacity: f32,
         edge_margin_px: usize,
     ) -> Self {
-        let depth = rendered.depth.clone();
         let mut view = Self::from_rendered(camera, rendered, min_opacity);
         let channels = view.image.channels;
+        let depth = view
+            .colour_depth
+            .as_deref()
+            .expect("a render keeps its depth");
         let mut sample = vec![0.0f32; photo.image.channels];
         let mut unreached = vec![true; depth.len()];
         for (p, &t) in depth.iter().enumerate() {
-            let ray = camera.ray(p % camera.width, p / camera.width);
-            // No depth (nothing in the box): the direction alone, as for the sky.
-            let t = if t.is_finite() && t > 0.0 { t } else { 1e6 };
-            let world = std::array::from_fn(|k| f64::from(ray.origin[k] + t * ray.dir[k]));
-            let Some((u, v, _)) = photo.camera.project(world) else {
-                continue;
-            };
-            if !bilinear(photo.image, u - 0.5, v - 0.5, &mut sample) {
+            if !photo.colour_at(camera, p, t, &mut sample) {
                 continue;
             }
             unreached[p] = false;

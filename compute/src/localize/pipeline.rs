@@ -1,6 +1,7 @@
 //! The localization loop: render, features, gate, match, robust PnP, the
-//! render warped to the new pose, until the pose stops moving; then a render
-//! at the final pose for X̂, equation 13's model term and confidence.
+//! render warped to the new pose, until the pose stops moving; then the twin
+//! at the final pose (the render warped there, or rendered) for X̂, equation
+//! 13's model term and confidence.
 
 use super::checks::{checked_render, luminance_plane, validate};
 use super::confidence::{confidence_map, model_distance};
@@ -119,8 +120,12 @@ pub fn localize(
             limit_deg: cfg.max_correction_deg,
         });
     }
-    // X̂, the model term and the confidence read a real render at the final pose.
-    let view = checked_render(render, &camera)?;
+    // X̂, the model term and the confidence read the twin at the final pose.
+    let view = if cfg.warp_final_view {
+        rendered.warped_to(&camera, cfg.warp_edge_margin_px)
+    } else {
+        checked_render(render, &camera)?
+    };
     let model: Vec<Option<f64>> = kept.iter().map(|m| model_distance(m, &view)).collect();
     let distances: Vec<f64> = model.iter().flatten().copied().collect();
     let model_loss = distances.iter().map(|&d| huber(d, cfg.huber_delta_m)).sum();

@@ -27,13 +27,15 @@ impl ReferenceView {
     /// the nearest of a neighbourhood's (a forward splat's z-buffer scrambles
     /// fog, whose expected depth jumps from pixel to pixel). Where the source
     /// does not reach, its nearest edge pixel's colour, and no world point
-    /// within `edge_margin_px` of there. `surface` is dropped: X̂ is read from
-    /// a real render.
+    /// within `edge_margin_px` of there. `surface`, where the source has one,
+    /// is carried the same way: the source pixel's surface point moved onto
+    /// the new pixel's ray (its distance along that ray kept).
     pub fn warped_to(&self, camera: &PinholeCamera, edge_margin_px: usize) -> ReferenceView {
         let (w, h) = (camera.width, camera.height);
         let channels = self.image.channels;
         let mut image = crate::freq::ImageF32::filled(w, h, channels, 0.0);
         let mut coords = vec![None; w * h];
+        let mut surface = self.surface.as_ref().map(|_| vec![None; w * h]);
         let mut colour_depth = vec![f32::INFINITY; w * h];
         let mut outside = vec![false; w * h];
         let mut sample = vec![0.0f32; channels];
@@ -61,20 +63,26 @@ impl ReferenceView {
             if t < FAR_M && !outside[q] {
                 colour_depth[q] = t as f32;
                 coords[q] = self.coords[p].map(|_| world.map(|c| c as f32));
+                if let (Some(out), Some(source)) = (surface.as_mut(), &self.surface) {
+                    out[q] = source[p].map(|x| onto_ray(&ray, x));
+                }
             }
         }
         // As a render seen through a photograph keeps no world point near
         // where the photograph does not reach: patches there mix in colours
         // the twin does not have.
         let near_outside = dilate(&outside, w, h, edge_margin_px);
-        for (c, _) in coords.iter_mut().zip(&near_outside).filter(|(_, n)| **n) {
-            *c = None;
+        for (q, _) in near_outside.iter().enumerate().filter(|(_, n)| **n) {
+            coords[q] = None;
+            if let Some(s) = surface.as_mut() {
+                s[q] = None;
+            }
         }
         ReferenceView {
             camera: *camera,
             image,
             coords,
-            surface: None,
+            surface,
             colour_depth: Some(colour_depth),
         }
     }
@@ -128,6 +136,12 @@ impl ReferenceView {
             (None, Some(x)) => x.map(f64::from),
         }
     }
+}
+
+/// The point of `ray` as far along it as `x` is.
+fn onto_ray(ray: &Ray, x: [f32; 3]) -> [f32; 3] {
+    let along: f32 = (0..3).map(|k| (x[k] - ray.origin[k]) * ray.dir[k]).sum();
+    std::array::from_fn(|k| ray.origin[k] + along * ray.dir[k])
 }
 
 fn far_along(ray: &Ray) -> [f64; 3] {
@@ -255,6 +269,45 @@ mod tests {
         }
         assert!(checked > 2000);
         assert!(warped.coords[..8 * to.width].iter().all(Option::is_none));
-        assert!(warped.surface.is_none());
+        assert!(warped.surface.is_none(), "none in the source, none warped");
+    }
+
+    #[test]
+    fn a_surface_behind_the_colours_is_carried_onto_the_new_rays() {
+        // X̂ read 0.2 m behind the wall (a median depth past the expected
+        // one): warped, it stays 0.2 m behind the wall along the new rays.
+        let (from, to) = (camera(0.0), camera(0.1));
+        let mut view = wall_view(&from);
+        view.surface = Some(
+            view.coords
+                .iter()
+                .enumerate()
+                .map(|(p, x)| {
+                    let ray = from.ray(p % 64, p / 64);
+                    x.map(|x| std::array::from_fn(|k| x[k] + 0.2 * ray.dir[k]))
+                })
+                .collect(),
+        );
+        let warped = view.warped_to(&to, 0);
+        let surface = warped.surface.as_ref().expect("carried");
+        let mut checked = 0;
+        for (p, x) in surface.iter().enumerate().skip(9 * to.width) {
+            if p % to.width >= to.width - 2 {
+                continue;
+            }
+            let x = x.expect("behind the wall");
+            let ray = to.ray(p % to.width, p / to.width);
+            let along: f32 = (0..3).map(|k| (x[k] - ray.origin[k]) * ray.dir[k]).sum();
+            // The wall's distance along this ray, plus 0.2 m, within what a
+            // pixel's footprint on the wall (0.1 m) adds along a slanted ray.
+            let truth = 5.0 / ray.dir[2] + 0.2;
+            assert!(
+                (along - truth).abs() < 0.06,
+                "pixel {p}: {along} m against {truth}"
+            );
+            checked += 1;
+        }
+        assert!(checked > 2000);
+        assert!(surface[..8 * to.width].iter().all(Option::is_none));
     }
 }

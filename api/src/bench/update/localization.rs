@@ -206,8 +206,11 @@ pub fn localize_epoch(
     if let Reference::Render = reference {
         name += ", render";
     }
-    if !cfg.warp_middle_rounds {
-        name += ", every round rendered";
+    match (cfg.warp_middle_rounds, cfg.warp_final_view) {
+        (false, false) => name += ", every round rendered",
+        (true, false) => name += ", final pose rendered",
+        (false, true) => name += ", final pose warped",
+        (true, true) => {}
     }
     (score.row(epoch.month, name, seconds), cameras)
 }

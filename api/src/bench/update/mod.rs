@@ -217,13 +217,17 @@ fn measure_scene(
             }
             localization.push(row);
         }
-        // The middle rounds rendered rather than warped: what warping costs in
-        // pose and X̂, and saves in time, on the same images.
-        let rendered_rounds = LocalizeConfig {
-            warp_middle_rounds: false,
-            ..with(Branch::Fused)
-        };
-        localization.push(localize_epoch(&parent, epoch, rendered_rounds, photographs).0);
+        // The final pose rendered rather than warped to, and every round
+        // rendered: what warping costs in pose and X̂, and saves in time, on
+        // the same images.
+        for warp_middle_rounds in [true, false] {
+            let rendered = LocalizeConfig {
+                warp_middle_rounds,
+                warp_final_view: false,
+                ..with(Branch::Fused)
+            };
+            localization.push(localize_epoch(&parent, epoch, rendered, photographs).0);
+        }
         localization.push(localize_epoch(&parent, epoch, with(Branch::Fused), Reference::Render).0);
         if let Some((python, scratch)) = &peer {
             let dir = scratch.join(format!("month_{:02}", epoch.month));
