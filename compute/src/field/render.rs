@@ -146,7 +146,7 @@ pub fn render_ray(
 
 /// [`render_ray`] without colours (`rgb` and `aux` are 0; depth, opacity and
 /// [`RayScratch::median_depth`] are the same): for a view whose colours come
-/// from elsewhere, at a third of the exponentials and an eighth of the
+/// from elsewhere, at a third of the exponentials and a sixth of the
 /// voxel reads per sample. Not for [`backward_ray`].
 pub fn render_ray_geometry(
     field: &VoxelField,

@@ -86,7 +86,7 @@ fn render_with(trained: &TrainedField, camera: &PinholeCamera, march: March) -> 
     let (w, h) = (camera.width, camera.height);
     let matter = visible_matter(&trained.field, &trained.settings);
     // Looking a sample's block up costs about what skipping saves where few
-    // are empty (+15 % on the synthetic bridge's twin, fog in every block).
+    // are empty (+15–20 % on the synthetic bridge's twin, fog in every block).
     let skip = (matter.fraction() < SKIP_BELOW_OCCUPIED).then_some(&matter);
     let rows: Vec<Vec<RenderedPixel>> = (0..h)
         .into_par_iter()
