@@ -28,8 +28,8 @@ pub use occupancy::Occupancy;
 pub use priors::{GeometryPriors, LinePrior, PlanePrior};
 pub use refine::{RefineConfig, refine_region};
 pub use render::{
-    RayGradient, RayOutput, RayScratch, RenderSettings, backward_ray, point, render_ray,
-    render_ray_geometry, visible_matter,
+    RayGradient, RayOutput, RayScratch, RenderSettings, backward_ray, march_ray, point, render_ray,
+    visible_matter,
 };
 pub use train::{
     StageConfig, TrainConfig, TrainError, TrainProgress, TrainView, TrainedField, settings_for,

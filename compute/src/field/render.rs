@@ -141,26 +141,14 @@ pub fn render_ray(
     offset: f32,
     scratch: &mut RayScratch,
 ) -> RayOutput {
-    march::<true>(field, background, occupancy, ray, settings, offset, scratch)
+    march_ray::<true>(field, background, occupancy, ray, settings, offset, scratch)
 }
 
-/// [`render_ray`] without colours (`rgb` and `aux` are 0; depth, opacity and
-/// [`RayScratch::median_depth`] are the same): for a view whose colours come
-/// from elsewhere, at a third of the exponentials and a sixth of the
-/// voxel reads per sample. Not for [`backward_ray`].
-pub fn render_ray_geometry(
-    field: &VoxelField,
-    background: &Background,
-    occupancy: Option<&Occupancy>,
-    ray: &Ray,
-    settings: &RenderSettings,
-    offset: f32,
-    scratch: &mut RayScratch,
-) -> RayOutput {
-    march::<false>(field, background, occupancy, ray, settings, offset, scratch)
-}
-
-fn march<const COLOUR: bool>(
+/// [`render_ray`] when `COLOUR`; without colours otherwise (`rgb` and `aux`
+/// are 0; depth, opacity and [`RayScratch::median_depth`] are the same), for
+/// a view whose colours come from elsewhere, at a third of the exponentials
+/// and a sixth of the voxel reads per sample. Not for [`backward_ray`].
+pub fn march_ray<const COLOUR: bool>(
     field: &VoxelField,
     background: &Background,
     occupancy: Option<&Occupancy>,

@@ -4,8 +4,7 @@
 use rayon::prelude::*;
 
 use crate::field::{
-    Background, Occupancy, PinholeCamera, Ray, RayOutput, RayScratch, RenderSettings, TrainedField,
-    VoxelField, render_ray, render_ray_geometry, visible_matter,
+    PinholeCamera, RayScratch, TrainedField, march_ray, render_ray, visible_matter,
 };
 use crate::freq::ImageF32;
 
@@ -24,17 +23,6 @@ pub struct RenderedView {
 /// One rendered pixel: colour, [expected, median] depth, opacity.
 type RenderedPixel = ([f32; 3], [f32; 2], f32);
 
-/// How one ray is marched: [`render_ray`] or [`render_ray_geometry`].
-type March = fn(
-    &VoxelField,
-    &Background,
-    Option<&Occupancy>,
-    &Ray,
-    &RenderSettings,
-    f32,
-    &mut RayScratch,
-) -> RayOutput;
-
 /// A render steps over empty blocks only where less than this share of the
 /// blocks holds matter.
 const SKIP_BELOW_OCCUPIED: f64 = 0.8;
@@ -42,14 +30,14 @@ const SKIP_BELOW_OCCUPIED: f64 = 0.8;
 /// Renders the trained field from `camera`, rows in parallel, stepping over
 /// blocks with no light-stopping matter where there are enough of them.
 pub fn render_view(trained: &TrainedField, camera: &PinholeCamera) -> RenderedView {
-    render_with(trained, camera, render_ray)
+    render_with::<true>(trained, camera)
 }
 
 /// [`render_view`] without the colours (the image is black): depth, median
 /// depth and opacity as it gives them, about a tenth sooner, for a view whose
 /// colours come from a photograph ([`render_colours`] fills in the rest).
 pub fn render_geometry(trained: &TrainedField, camera: &PinholeCamera) -> RenderedView {
-    render_with(trained, camera, render_ray_geometry)
+    render_with::<false>(trained, camera)
 }
 
 /// Renders the colour of the pixels `wanted` flags (row-major) into `view`,
@@ -82,7 +70,7 @@ pub fn render_colours(
     }
 }
 
-fn render_with(trained: &TrainedField, camera: &PinholeCamera, march: March) -> RenderedView {
+fn render_with<const COLOUR: bool>(trained: &TrainedField, camera: &PinholeCamera) -> RenderedView {
     let (w, h) = (camera.width, camera.height);
     let matter = visible_matter(&trained.field, &trained.settings);
     // Looking a sample's block up costs about what skipping saves where few
@@ -95,7 +83,7 @@ fn render_with(trained: &TrainedField, camera: &PinholeCamera, march: March) -> 
             (0..w)
                 .map(|i| {
                     let ray = camera.ray(i, j);
-                    let o = march(
+                    let o = march_ray::<COLOUR>(
                         &trained.field,
                         &trained.background,
                         skip,
@@ -130,7 +118,7 @@ fn render_with(trained: &TrainedField, camera: &PinholeCamera, march: March) -> 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::field::{CHANNELS, DENSITY};
+    use crate::field::{Background, CHANNELS, DENSITY, RenderSettings, VoxelField};
     use crate::jobs::registration::photographed_twin_view;
     use crate::localize::{PhotographChoice, ReferenceView};
     use crate::reconstruct::InputView;
