@@ -88,21 +88,37 @@ pub struct RayGradient {
 pub struct RayScratch {
     samples: Vec<SampleRecord>,
     background: Option<(BgTaps, [f32; BG_CHANNELS], f32, f32)>,
+    /// The last ray's sample spacing, metres.
+    step: f32,
 }
 
 impl RayScratch {
     /// The last ray's median depth, metres: where half of its light has been
     /// stopped, the box exit when less than half is. Unlike the expected depth
     /// this is not pulled toward the exit by the light that gets through, so
-    /// a pixel 60 % opaque still lands on its surface.
+    /// a pixel 60 % opaque still lands on its surface. Within the sample
+    /// where half is passed it is interpolated, the sample standing for the
+    /// step around it at one density (as its opacity does): the sample's own
+    /// distance would be up to half a step behind a wall, and on a lattice.
     pub fn median_depth(&self) -> f32 {
         let Some((_, _, _, t_far)) = self.background else {
             return 0.0;
         };
-        self.samples
+        let Some(s) = self
+            .samples
             .iter()
             .find(|s| s.transmittance * (1.0 - s.alpha) <= 0.5)
-            .map_or(t_far, |s| s.t)
+        else {
+            return t_far;
+        };
+        // σδ of the sample; the light falls from T to ½ after ln(2T)/σ metres.
+        let optical = -(-s.alpha).ln_1p();
+        let into = if optical.is_finite() && optical > 0.0 {
+            ((2.0 * s.transmittance).ln() / optical).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        s.t + self.step * (into - 0.5)
     }
 }
 
@@ -158,6 +174,7 @@ pub fn march_ray<const COLOUR: bool>(
     scratch: &mut RayScratch,
 ) -> RayOutput {
     scratch.samples.clear();
+    scratch.step = settings.step;
     let mut out = RayOutput::default();
     let mut transmittance = 1.0f32;
     let mut acc = [0f32; VALUES];

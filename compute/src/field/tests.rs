@@ -519,6 +519,42 @@ fn median_depth_lands_on_a_part_opaque_surface_where_the_expectation_does_not() 
     assert!((scratch.median_depth() - 4.95).abs() < 1e-4);
 }
 
+/// In a medium of one density σ the light is half stopped ln 2 / σ past the
+/// sampled box's face (the first voxel centre, z = 0.05); the median depth
+/// finds that point between samples at any step, where the sample nearest it
+/// is 4 cm off at the first step.
+#[test]
+fn median_depth_is_interpolated_between_samples() {
+    let ray = Ray {
+        origin: [0.0, 0.0, -1.0],
+        dir: [0.0, 0.0, 1.0],
+    };
+    let sigma = 3.3f32;
+    let mut f = slab_ray_field(&[]);
+    let raw = sigma.exp_m1().ln() - f.density_shift;
+    f.grid
+        .data
+        .iter_mut()
+        .step_by(CHANNELS)
+        .for_each(|d| *d = raw);
+    let bg = Background::new(8, 4);
+    let mut scratch = RayScratch::default();
+    for step in [0.1, 0.05, 0.15] {
+        let s = RenderSettings {
+            step,
+            near: 0.0,
+            min_transmittance: 1e-3,
+        };
+        render_ray(&f, &bg, None, &ray, &s, 0.5, &mut scratch);
+        let z = scratch.median_depth() - 1.0;
+        let truth = 0.05 + std::f32::consts::LN_2 / sigma;
+        assert!(
+            (z - truth).abs() < 1e-4,
+            "step {step}: median at z {z}, truth {truth}"
+        );
+    }
+}
+
 /// Stepping over the blocks `visible_matter` leaves out changes no rendered
 /// value, and skips the samples of the empty blocks (half of them here).
 #[test]

@@ -9,7 +9,7 @@ use twinvault_schema::record::{ChangeMask, ImageRegistration, TwinVersion};
 use twinvault_store::Store;
 
 use super::stored::read_field;
-use crate::field::{PinholeCamera, TrainedField};
+use crate::field::{PinholeCamera, RenderSettings, TrainedField};
 use crate::inputs::{camera, intrinsics_of};
 use crate::localize::{
     Localization, Photograph, PhotographChoice, ReferenceView, nearest_photograph,
@@ -23,9 +23,19 @@ pub fn twin_view(parent: &TrainedField, camera: &PinholeCamera, min_opacity: f32
     ReferenceView::from_rendered(camera, render_view(parent, camera), min_opacity)
 }
 
+/// Sample spacing of [`photographed_twin_view`]'s march, voxels: a voxel
+/// apart, half the samples of the twin's own views (a median depth is
+/// interpolated between samples, so X̂ does not move to a coarser lattice).
+/// Synthetic bridge, 8 images an epoch at 3 / 6 / 12 months against half a
+/// voxel: the same images register, pose medians 14.4 / 13.4 / 18.4 mm
+/// against 16.6 / 13.9 / 22.6, recall@5cm 0.070 / 0.092 / 0.075 against
+/// 0.066 / 0.088 / 0.069, in 0.47 / 0.46 / 0.46 s an image against 0.58 /
+/// 0.68 / 0.63 (`bench update`, one run each).
+pub(crate) const REFERENCE_STEP_VOXELS: f32 = 1.0;
+
 /// [`twin_view`] coloured through the earlier photograph taken nearest
-/// `camera` (see [`ReferenceView::through_photograph`]); the render alone
-/// where no photograph is near enough.
+/// `camera` (see [`ReferenceView::through_photograph`]), its samples a voxel
+/// apart; the render alone where no photograph is near enough.
 pub fn photographed_twin_view(
     parent: &TrainedField,
     photographs: &[InputView],
@@ -41,10 +51,14 @@ pub fn photographed_twin_view(
         camera: &photographs[i].camera,
         image: &photographs[i].image,
     };
+    let settings = RenderSettings {
+        step: parent.field.voxel_size() * REFERENCE_STEP_VOXELS,
+        ..parent.settings
+    };
     // The photograph gives the colours: the field's are marched only where it does not reach.
-    let mut rendered = render_geometry(parent, camera);
+    let mut rendered = render_geometry(parent, camera, &settings);
     let unreached = photo.unreached(camera, &rendered.depth);
-    render_colours(parent, camera, &mut rendered, &unreached);
+    render_colours(parent, camera, &settings, &mut rendered, &unreached);
     ReferenceView::through_photograph(camera, rendered, photo, min_opacity, choice.edge_margin_px)
 }
 

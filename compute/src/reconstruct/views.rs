@@ -4,7 +4,7 @@
 use rayon::prelude::*;
 
 use crate::field::{
-    PinholeCamera, RayScratch, TrainedField, march_ray, render_ray, visible_matter,
+    PinholeCamera, RayScratch, RenderSettings, TrainedField, march_ray, render_ray, visible_matter,
 };
 use crate::freq::ImageF32;
 
@@ -30,21 +30,27 @@ const SKIP_BELOW_OCCUPIED: f64 = 0.8;
 /// Renders the trained field from `camera`, rows in parallel, stepping over
 /// blocks with no light-stopping matter where there are enough of them.
 pub fn render_view(trained: &TrainedField, camera: &PinholeCamera) -> RenderedView {
-    render_with::<true>(trained, camera)
+    render_with::<true>(trained, camera, &trained.settings)
 }
 
-/// [`render_view`] without the colours (the image is black): depth, median
-/// depth and opacity as it gives them, about a tenth sooner, for a view whose
-/// colours come from a photograph ([`render_colours`] fills in the rest).
-pub fn render_geometry(trained: &TrainedField, camera: &PinholeCamera) -> RenderedView {
-    render_with::<false>(trained, camera)
+/// [`render_view`] without the colours (the image is black), marched as
+/// `settings` say: depth, median depth and opacity, about a tenth sooner at
+/// the same settings, for a view whose colours come from a photograph
+/// ([`render_colours`] fills in the rest).
+pub fn render_geometry(
+    trained: &TrainedField,
+    camera: &PinholeCamera,
+    settings: &RenderSettings,
+) -> RenderedView {
+    render_with::<false>(trained, camera, settings)
 }
 
 /// Renders the colour of the pixels `wanted` flags (row-major) into `view`,
-/// a render of `trained` from `camera`.
+/// a render of `trained` from `camera` marched as `settings` say.
 pub fn render_colours(
     trained: &TrainedField,
     camera: &PinholeCamera,
+    settings: &RenderSettings,
     view: &mut RenderedView,
     wanted: &[bool],
 ) {
@@ -58,7 +64,7 @@ pub fn render_colours(
                 &trained.background,
                 None,
                 &ray,
-                &trained.settings,
+                settings,
                 0.5,
                 scratch,
             );
@@ -70,9 +76,13 @@ pub fn render_colours(
     }
 }
 
-fn render_with<const COLOUR: bool>(trained: &TrainedField, camera: &PinholeCamera) -> RenderedView {
+fn render_with<const COLOUR: bool>(
+    trained: &TrainedField,
+    camera: &PinholeCamera,
+    settings: &RenderSettings,
+) -> RenderedView {
     let (w, h) = (camera.width, camera.height);
-    let matter = visible_matter(&trained.field, &trained.settings);
+    let matter = visible_matter(&trained.field, settings);
     // Looking a sample's block up costs about what skipping saves where few
     // are empty (+15–20 % on the synthetic bridge's twin, fog in every block).
     let skip = (matter.fraction() < SKIP_BELOW_OCCUPIED).then_some(&matter);
@@ -88,7 +98,7 @@ fn render_with<const COLOUR: bool>(trained: &TrainedField, camera: &PinholeCamer
                         &trained.background,
                         skip,
                         &ray,
-                        &trained.settings,
+                        settings,
                         0.5,
                         &mut scratch,
                     );
@@ -119,7 +129,7 @@ fn render_with<const COLOUR: bool>(trained: &TrainedField, camera: &PinholeCamer
 mod tests {
     use super::*;
     use crate::field::{Background, CHANNELS, DENSITY, RenderSettings, VoxelField};
-    use crate::jobs::registration::photographed_twin_view;
+    use crate::jobs::registration::{REFERENCE_STEP_VOXELS, photographed_twin_view};
     use crate::localize::{PhotographChoice, ReferenceView};
     use crate::reconstruct::InputView;
 
@@ -169,13 +179,13 @@ mod tests {
         let twin = foggy_twin();
         let camera = camera_at(0.0);
         let full = render_view(&twin, &camera);
-        let mut geometry = render_geometry(&twin, &camera);
+        let mut geometry = render_geometry(&twin, &camera, &twin.settings);
         assert_eq!(geometry.depth, full.depth);
         assert_eq!(geometry.median_depth, full.median_depth);
         assert_eq!(geometry.opacity, full.opacity);
         assert!(geometry.image.data.iter().all(|&c| c == 0.0));
         let wanted: Vec<bool> = (0..48 * 36).map(|p| p % 3 == 0).collect();
-        render_colours(&twin, &camera, &mut geometry, &wanted);
+        render_colours(&twin, &camera, &twin.settings, &mut geometry, &wanted);
         for (p, want) in wanted.iter().enumerate() {
             let (a, b) = (
                 &geometry.image.data[p * 3..p * 3 + 3],
@@ -213,14 +223,17 @@ mod tests {
             camera: &photographs[0].camera,
             image: &photographs[0].image,
         };
+        // The same twin marched at the reference's coarser step.
+        let mut coarse = twin.clone();
+        coarse.settings.step = twin.field.voxel_size() * REFERENCE_STEP_VOXELS;
         let expected = ReferenceView::through_photograph(
             &camera,
-            render_view(&twin, &camera),
+            render_view(&coarse, &camera),
             photo,
             0.5,
             PhotographChoice::default().edge_margin_px,
         );
-        let unreached = photo.unreached(&camera, &render_view(&twin, &camera).depth);
+        let unreached = photo.unreached(&camera, &render_view(&coarse, &camera).depth);
         assert!(unreached.iter().any(|u| *u) && unreached.iter().any(|u| !*u));
         assert_eq!(view, expected);
     }
