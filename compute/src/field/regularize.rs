@@ -12,56 +12,113 @@ use super::grid::{AUX, CHANNELS, DENSITY, VoxelField};
 /// The colour channels colour TV smooths: RGB and the auxiliary luminance.
 const COLOUR: std::ops::RangeInclusive<usize> = 1..=AUX;
 
+/// Softplus density and its slope at every voxel, kept in step with the grid
+/// by [`ActivatedDensity::refresh`] after each step (only the stepped voxels
+/// change): density TV reads them rather than taking a logarithm and three
+/// exponentials for each voxel of each pair, every batch.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ActivatedDensity {
+    sigma: Vec<f32>,
+    slope: Vec<f32>,
+}
+
+impl ActivatedDensity {
+    pub fn new(field: &VoxelField) -> Self {
+        let (sigma, slope) = (0..field.grid.voxel_count())
+            .into_par_iter()
+            .map(|v| activate(field, v))
+            .unzip();
+        Self { sigma, slope }
+    }
+
+    /// Brings `voxels` up to date with `field`.
+    pub fn refresh(&mut self, field: &VoxelField, voxels: &[u32]) {
+        let values: Vec<(f32, f32)> = voxels
+            .par_iter()
+            .map(|&v| activate(field, v as usize))
+            .collect();
+        for (&v, (sigma, slope)) in voxels.iter().zip(values) {
+            self.sigma[v as usize] = sigma;
+            self.slope[v as usize] = slope;
+        }
+    }
+}
+
+/// A chunk of touched voxels' own TV sums, in order, and the terms of their
+/// untouched +axis neighbours.
+type ChunkTerms = (Vec<f32>, Vec<(u32, f32)>);
+
+/// σ of voxel `v` and dσ/draw (softplus(raw + shift) and its sigmoid).
+fn activate(field: &VoxelField, v: usize) -> (f32, f32) {
+    let raw = field.grid.data[v * CHANNELS + DENSITY];
+    (
+        field.sigma(raw),
+        super::grid::sigmoid(raw + field.density_shift),
+    )
+}
+
 /// Adds ∂/∂raw of `weight · Σ (σ_v − σ_n)²` over each touched voxel `v` and
-/// its +x, +y, +z neighbours `n`, divided by the touched count. The terms are
-/// worked out on every thread and added in the touched order, as one thread would.
-pub fn add_total_variation(field: &VoxelField, grads: &mut GradBuf, weight: f32) {
+/// its +x, +y, +z neighbours `n`, divided by the touched count; `density` is
+/// `field`'s. Each touched voxel gathers its own sum on every thread (from its
+/// pairs and from those of its touched −axis neighbours); the untouched
+/// neighbours' terms are added after, in the touched order.
+pub fn add_total_variation(
+    field: &VoxelField,
+    density: &ActivatedDensity,
+    grads: &mut GradBuf,
+    weight: f32,
+) {
     if weight <= 0.0 {
         return;
     }
     let d = field.dims();
     let strides = [1usize, d[0], d[0] * d[1]];
-    let w = weight / grads.touched().len().max(1) as f32;
-    let raw = |i: usize| field.grid.data[i * CHANNELS + DENSITY];
-    // dσ/draw of softplus(raw + shift).
-    let slope = |r: f32| super::grid::sigmoid(r + field.density_shift);
-    let terms = |v: u32| {
-        let i = v as usize;
-        let xyz = [i % d[0], (i / d[0]) % d[1], i / (d[0] * d[1])];
-        let (sv, slope_v) = (field.sigma(raw(i)), slope(raw(i)));
-        let mut out = [(0u32, 0f32); 6];
-        let mut len = 0;
-        for k in 0..3 {
-            if xyz[k] + 1 >= d[k] {
-                continue;
-            }
-            let n = i + strides[k];
-            let diff = sv - field.sigma(raw(n));
-            out[len] = (v, 2.0 * w * diff * slope_v);
-            out[len + 1] = (n as u32, -2.0 * w * diff * slope(raw(n)));
-            len += 2;
-        }
-        (out, len)
-    };
-    let chunk = grads
+    let w2 = 2.0 * weight / grads.touched().len().max(1) as f32;
+    let (sigma, slope) = (&density.sigma, &density.slope);
+    let buf = &*grads;
+    let chunk = buf
         .touched()
         .len()
         .div_ceil(4 * rayon::current_num_threads())
         .max(1);
-    let per_chunk: Vec<Vec<(u32, f32)>> = grads
+    let parts: Vec<ChunkTerms> = buf
         .touched()
         .par_chunks(chunk)
         .map(|vs| {
-            vs.iter()
-                .flat_map(|&v| {
-                    let (out, len) = terms(v);
-                    out.into_iter().take(len)
-                })
-                .collect()
+            let mut own = Vec::with_capacity(vs.len());
+            let mut beyond = Vec::new();
+            for &v in vs {
+                let i = v as usize;
+                let xyz = [i % d[0], (i / d[0]) % d[1], i / (d[0] * d[1])];
+                let mut g = 0.0;
+                for k in 0..3 {
+                    if xyz[k] + 1 < d[k] {
+                        let n = i + strides[k];
+                        let diff = sigma[i] - sigma[n];
+                        g += w2 * diff * slope[i];
+                        if !buf.is_touched(n as u32) {
+                            beyond.push((n as u32, -w2 * diff * slope[n]));
+                        }
+                    }
+                    if xyz[k] > 0 && buf.is_touched((i - strides[k]) as u32) {
+                        g += w2 * (sigma[i] - sigma[i - strides[k]]) * slope[i];
+                    }
+                }
+                own.push(g);
+            }
+            (own, beyond)
         })
         .collect();
-    for (voxel, g) in per_chunk.into_iter().flatten() {
-        grads.add_density(voxel, g);
+    let mut next = 0;
+    for (own, beyond) in parts {
+        for g in own {
+            let v = grads.touched()[next];
+            grads.add_density(v, g);
+            next += 1;
+        }
+        for (n, g) in beyond {
+            grads.add_density(n, g);
+        }
     }
 }
 
@@ -195,9 +252,24 @@ mod tests {
 
     #[test]
     fn density_total_variation_matches_finite_differences() {
-        check_against_finite_differences(add_total_variation, &[DENSITY], false, |f, i, c| {
-            f.sigma(f.grid.data[i * CHANNELS + c])
-        });
+        check_against_finite_differences(
+            |f, g, w| add_total_variation(f, &ActivatedDensity::new(f), g, w),
+            &[DENSITY],
+            false,
+            |f, i, c| f.sigma(f.grid.data[i * CHANNELS + c]),
+        );
+    }
+
+    #[test]
+    fn refreshing_the_stepped_voxels_matches_activating_the_whole_grid() {
+        let (mut field, grads) = touched_field();
+        let mut density = ActivatedDensity::new(&field);
+        for &v in grads.touched() {
+            field.grid.data[v as usize * CHANNELS + DENSITY] += 1.5;
+        }
+        assert_ne!(density, ActivatedDensity::new(&field));
+        density.refresh(&field, grads.touched());
+        assert_eq!(density, ActivatedDensity::new(&field));
     }
 
     #[test]

@@ -15,7 +15,7 @@ use super::grad::{GradBuf, SparseAdam};
 use super::grid::VoxelField;
 use super::occupancy::Occupancy;
 use super::priors::{GeometryPriors, add_line_loss, add_plane_loss};
-use super::regularize::{add_colour_total_variation, add_total_variation};
+use super::regularize::{ActivatedDensity, add_colour_total_variation, add_total_variation};
 use super::render::{RayGradient, RayOutput, RayScratch, RenderSettings, backward_ray, render_ray};
 use super::smooth::patch_smoothness;
 use super::train::{StageConfig, TrainConfig, TrainError, TrainProgress, TrainView, settings_for};
@@ -92,6 +92,7 @@ impl Stage<'_> {
             && patches_fit;
         let virtual_weight = self.config.virtual_patch_smoothness
             / self.config.virtual_patches_per_batch.max(1) as f32;
+        let mut density = (self.config.tv_density > 0.0).then(|| ActivatedDensity::new(field));
         for it in 0..stage.iterations {
             if self.cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
                 return Err(TrainError::Cancelled);
@@ -198,7 +199,9 @@ impl Stage<'_> {
             for b in rest {
                 first.absorb(b);
             }
-            add_total_variation(field, first, self.config.tv_density);
+            if let Some(density) = &density {
+                add_total_variation(field, density, first, self.config.tv_density);
+            }
             add_colour_total_variation(field, first, self.config.tv_colour);
             if let Some(priors) = priors {
                 add_plane_loss(field, &priors.plane, self.config.gamma_plane, first);
@@ -218,6 +221,9 @@ impl Stage<'_> {
                 first.background.fill(0.0);
             }
             adam.step(field, &mut background.data, first);
+            if let Some(density) = &mut density {
+                density.refresh(field, first.touched());
+            }
             first.clear();
             mse = errors.iter().sum::<f32>() / (3 * batch.len()) as f32;
             if it % 25 == 0 || it + 1 == stage.iterations {
