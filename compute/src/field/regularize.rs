@@ -14,7 +14,7 @@ const COLOUR: std::ops::RangeInclusive<usize> = 1..=AUX;
 
 /// Softplus density and its slope at every voxel, kept in step with the grid
 /// by [`ActivatedDensity::refresh`] after each step (only the stepped voxels
-/// change): density TV reads them rather than taking a logarithm and three
+/// change): density TV reads them rather than taking a logarithm and two
 /// exponentials for each voxel of each pair, every batch.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ActivatedDensity {
