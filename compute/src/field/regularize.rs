@@ -44,10 +44,6 @@ impl ActivatedDensity {
     }
 }
 
-/// A chunk of touched voxels' own TV sums, in order, and the terms of their
-/// untouched +axis neighbours.
-type ChunkTerms = (Vec<f32>, Vec<(u32, f32)>);
-
 /// σ of voxel `v` and dσ/draw (softplus(raw + shift) and its sigmoid).
 fn activate(field: &VoxelField, v: usize) -> (f32, f32) {
     let raw = field.grid.data[v * CHANNELS + DENSITY];
@@ -56,6 +52,10 @@ fn activate(field: &VoxelField, v: usize) -> (f32, f32) {
         super::grid::sigmoid(raw + field.density_shift),
     )
 }
+
+/// A chunk of touched voxels' own TV sums, in order, and the terms of their
+/// untouched +axis neighbours.
+type ChunkTerms = (Vec<f32>, Vec<(u32, f32)>);
 
 /// Adds ∂/∂raw of `weight · Σ (σ_v − σ_n)²` over each touched voxel `v` and
 /// its +x, +y, +z neighbours `n`, divided by the touched count; `density` is

@@ -128,7 +128,7 @@ fn render_with<const COLOUR: bool>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::field::{Background, CHANNELS, DENSITY, RenderSettings, VoxelField};
+    use crate::field::{Background, CHANNELS, DENSITY, VoxelField};
     use crate::jobs::registration::{REFERENCE_STEP_VOXELS, photographed_twin_view};
     use crate::localize::{PhotographChoice, ReferenceView};
     use crate::reconstruct::InputView;
@@ -226,14 +226,15 @@ mod tests {
         // The same twin marched at the reference's coarser step.
         let mut coarse = twin.clone();
         coarse.settings.step = twin.field.voxel_size() * REFERENCE_STEP_VOXELS;
+        let coarse_view = render_view(&coarse, &camera);
+        let unreached = photo.unreached(&camera, &coarse_view.depth);
         let expected = ReferenceView::through_photograph(
             &camera,
-            render_view(&coarse, &camera),
+            coarse_view,
             photo,
             0.5,
             PhotographChoice::default().edge_margin_px,
         );
-        let unreached = photo.unreached(&camera, &render_view(&coarse, &camera).depth);
         assert!(unreached.iter().any(|u| *u) && unreached.iter().any(|u| !*u));
         assert_eq!(view, expected);
     }
